@@ -32,6 +32,20 @@ class FrameOutput:
 
 
 @dataclass
+class FrameContext:
+    """What a brake source may look at besides the planner's outputs.
+
+    `world` is the live simulation: policies that need the truth (the oracle) may copy it and
+    roll it forward, but must not change it.
+    """
+
+    frame: int  # index of the frame in the run
+    time_s: float  # simulation time of the frame
+    ego_speed: float  # m/s, the ego's true speed (what its odometry reports)
+    world: World
+
+
+@dataclass
 class RunResult:
     """Everything a run recorded: per frame poses, true states, perception and outputs."""
 
@@ -40,6 +54,7 @@ class RunResult:
     seed: int
     collided: bool = False
     collision_time_s: float = -1.0
+    impact_speed: float = 0.0  # m/s, |ego velocity - hit object's velocity| just before impact
     offroad_frames: int = 0
     ego_poses: list = field(default_factory=list)  # (x, y, heading, speed) per frame
     states: list = field(default_factory=list)  # AgentStates per frame, then the terminal one
@@ -67,13 +82,34 @@ def infer(model, ego_features, agent_features, scene, time_s=0.0):
         agent_boxes=scene.boxes.astype(np.float32))
 
 
+def _velocities(world):
+    """Return {id(object): velocity} of the ego and every other road user and object."""
+    objects = list(world.road.vehicles) + list(world.road.objects)
+    return {id(o): np.array(o.velocity, dtype=np.float64) for o in objects}
+
+
+def _impact_speed(world, before):
+    """Return the relative speed of the ego and what it hit, from the velocities before the step.
+
+    highway-env marks both parties of a collision `crashed`; of the crashed road users (others
+    may have crashed among themselves earlier) the one nearest the ego is the one it hit.
+    """
+    ego_v = before[id(world.ego)]
+    hit = [o for o in list(world.road.vehicles) + list(world.road.objects)
+           if o is not world.ego and getattr(o, 'crashed', False) and id(o) in before]
+    if not hit:
+        return float(np.linalg.norm(ego_v))
+    nearest = min(hit, key=lambda o: np.linalg.norm(o.position - world.ego.position))
+    return float(np.linalg.norm(ego_v - before[id(nearest)]))
+
+
 def run_episode(scene, seed, model=None, brake_source=None, perception_cfg=PerceptionConfig(),
                 controller_cfg=ControllerConfig(), route_points=10, route_spacing_m=5.0,
                 step_s=0.5):
     """Run one episode; model None drives the expert (highway-env's IDM) instead of a planner.
 
-    brake_source(FrameOutput) -> bool is asked after each planner frame; True applies the
-    maximum deceleration over the next control interval.
+    brake_source(FrameOutput, FrameContext) -> bool is asked after each planner frame; True
+    applies the maximum deceleration over the next control interval.
     """
     expert = model is None
     if model is not None:
@@ -103,16 +139,20 @@ def run_episode(scene, seed, model=None, brake_source=None, perception_cfg=Perce
             out = infer(model, *inputs, perceived, world.time)
             run.outputs.append(out)
             tracker.set_plan(out.plan_waypoints, ego.position, ego.heading, world.time)
-            brake = bool(brake_source(out)) if brake_source is not None else False
+            if brake_source is not None:
+                context = FrameContext(len(run.outputs) - 1, world.time, float(ego.speed), world)
+                brake = bool(brake_source(out, context))
         run.braked.append(brake)
         for _ in range(substeps):
             if not expert:
                 accel, steering = tracker.control(ego.position, ego.heading, ego.speed,
                                                   world.time, brake, SIM_DT_S)
                 ego.act({'acceleration': accel, 'steering': steering})
+            before = _velocities(world)
             world.step(SIM_DT_S)
             if world.crashed and not run.collided:
                 run.collided, run.collision_time_s = True, round(world.time, 3)
+                run.impact_speed = _impact_speed(world, before)
         if run.collided:
             break
     run.states.append(world.agent_states())

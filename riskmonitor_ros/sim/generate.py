@@ -79,7 +79,7 @@ class RiskMonitorBrake:
         mask = torch.ones(motion.shape[:2], dtype=torch.bool)
         return float(predict_risk(self.model, plan, motion, mask)[0][0])
 
-    def __call__(self, out):
+    def __call__(self, out, context=None):
         return self.risk(out) >= self.threshold
 
 
@@ -100,7 +100,7 @@ def _run(spec):
     frames = [frame_tensors(o, float(loss)) for o, loss in zip(run.outputs, run.collision_loss)]
     meta = {'run': index, 'scenario_type': scene.kind, 'scene': name, 'seed': seed,
             'frames': len(frames), 'collided': run.collided,
-            'collision_time_s': run.collision_time_s,
+            'collision_time_s': run.collision_time_s, 'impact_speed': run.impact_speed,
             'collision_frames': int((run.collision_loss > 0).sum()),
             'offroad_frames': run.offroad_frames, 'brake_frames': int(sum(run.braked))}
     return meta, frames
