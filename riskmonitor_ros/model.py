@@ -14,6 +14,10 @@ import torch.nn.functional as F
 from riskmonitor_ros.imbalance import mix
 
 MODEL_KINDS = ('riskmonitor', 'lpfcn')
+# What a RiskMonitor reads (the paper's feature ablation): both token kinds, the plan token
+# alone (it then attends to the "no agent" key only) or the motion tokens alone (a learned
+# query takes the plan token's place).
+INPUTS = ('plan+motion', 'plan', 'motion')
 # A member-broadcast input (predict_risk's shared tokens) of at least this many rows takes one
 # GEMM per member: bmm would first copy it E times, which at scoring batch sizes costs more than
 # the GEMMs (bf16 especially), while at the node's single frame E small GEMMs cost more than bmm.
@@ -33,10 +37,16 @@ class ModelConfig:
     ffn_dim: int = 512  # decoder feed-forward width, 2 d
     hidden_dim: int = 256  # width of the MLP fuser, the risk head and LP-FCN's hidden layer
     dropout: float = 0.1  # the planners' own dropout rate (paper, appendix A.1)
+    inputs: str = 'plan+motion'  # RiskMonitor only: which tokens it reads, one of INPUTS
 
     def __post_init__(self):
         if self.model not in MODEL_KINDS:
             raise ValueError(f'model must be one of {MODEL_KINDS}, got {self.model!r}')
+        if self.inputs not in INPUTS:
+            raise ValueError(f'inputs must be one of {INPUTS}, got {self.inputs!r}')
+        if self.model == 'lpfcn' and self.inputs != 'plan+motion':
+            raise ValueError('inputs selects the tokens of a riskmonitor model; lpfcn reads '
+                             'the plan token by construction')
         for name in ('d', 'n_modes', 'n_members', 'n_layers', 'n_heads', 'ffn_dim',
                      'hidden_dim'):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
@@ -141,6 +151,9 @@ class RiskMonitor(nn.Module):
         # the plan token then attends to "no agent" instead of to an empty set.
         self.null_agent = nn.Parameter(torch.zeros(e, 1, 1, d))
         nn.init.normal_(self.null_agent, std=0.02)
+        if cfg.inputs == 'motion':  # the query that stands in for the plan token
+            self.query = nn.Parameter(torch.zeros(e, 1, d))
+            nn.init.normal_(self.query, std=0.02)
         self.layers = nn.ModuleList(CrossAttentionLayer(cfg) for _ in range(cfg.n_layers))
         self.head_in = EnsembleLinear(e, d, cfg.hidden_dim)
         self.head_out = EnsembleLinear(e, cfg.hidden_dim, 1)
@@ -149,6 +162,10 @@ class RiskMonitor(nn.Module):
     def forward(self, plan_token, motion_tokens, agent_mask, mixup=None):
         # plan_token (E, B, d), motion_tokens (E, B, A, N_m, d), agent_mask (E, B, A);
         # mixup: optional (lambda (E,), partner permutation (E, B)) from imbalance.draw_mixup
+        if self.cfg.inputs == 'plan':
+            motion_tokens, agent_mask = motion_tokens[:, :, :0], agent_mask[:, :, :0]
+        elif self.cfg.inputs == 'motion':
+            plan_token = self.query.expand(*plan_token.shape).to(plan_token.dtype)
         e, b, a, n_m, d = motion_tokens.shape
         flat = motion_tokens.reshape(e, b * a, n_m * d)
         pre = self.fuser_in(flat).view(e, b, a, self.cfg.hidden_dim)

@@ -127,3 +127,19 @@ def test_shared_inputs_take_one_gemm_per_member_with_the_same_result(kind):
         copied = model(*(t.clone() for t in broadcast_members(3, plan, motion, mask)))
         shared = model(*broadcast_members(3, plan, motion, mask))
     assert torch.allclose(shared, copied, atol=1e-5)
+
+
+def test_input_choice_reads_only_the_chosen_tokens():
+    torch.manual_seed(0)
+    plan, motion, mask = _inputs()
+    other_plan, other_motion, _ = _inputs(seed=1)
+    plan_only = build_model(ModelConfig(inputs='plan', **TINY))
+    r, _ = predict_risk(plan_only, plan, motion, mask)
+    assert torch.allclose(r, predict_risk(plan_only, plan, other_motion, mask)[0])
+    assert not torch.allclose(r, predict_risk(plan_only, other_plan, motion, mask)[0])
+    motion_only = build_model(ModelConfig(inputs='motion', **TINY))
+    r, _ = predict_risk(motion_only, plan, motion, mask)
+    assert torch.allclose(r, predict_risk(motion_only, other_plan, motion, mask)[0])
+    assert not torch.allclose(r, predict_risk(motion_only, plan, other_motion, mask)[0])
+    with pytest.raises(ValueError, match='inputs'):
+        ModelConfig(inputs='bev', **TINY)

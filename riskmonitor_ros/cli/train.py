@@ -7,7 +7,7 @@ import numpy as np
 from riskmonitor_ros import checkpoint, dataset, metrics, training
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.cli.common import add_truncated_argument, format_metrics, load_bags
-from riskmonitor_ros.model import MODEL_KINDS, ModelConfig
+from riskmonitor_ros.model import INPUTS, MODEL_KINDS, ModelConfig
 
 HELP = 'Train a bagged ensemble on token bags and write a checkpoint.'
 
@@ -30,6 +30,8 @@ def add_arguments(parser):
     parser.add_argument('--overwrite', action='store_true', help='replace an existing --out')
     parser.add_argument('--model', choices=MODEL_KINDS, default='riskmonitor',
                         help='riskmonitor (plan + motion tokens) or lpfcn (plan token only)')
+    parser.add_argument('--inputs', choices=INPUTS, default=INPUTS[0],
+                        help='tokens a riskmonitor model reads (the feature ablation)')
     parser.add_argument('--ensemble', type=ensemble_size, default=4,
                         help="bagging ensemble size N, or 'auto' to choose N on validation AP "
                              f'among {training.ENSEMBLE_CANDIDATES}')
@@ -107,7 +109,7 @@ def main(args):
         n_neg = train_idx.size - n_pos
         for n in (n for n in training.ENSEMBLE_CANDIDATES if n <= n_neg):
             cfg = ModelConfig(model=args.model, d=data.d, n_modes=data.n_modes, n_members=n,
-                              n_layers=args.layers)
+                              n_layers=args.layers, inputs=args.inputs)
             *_, report = _fit(data, train_idx, val_idx, cfg, settings, args)
             selection[n] = report['ap']
             print(f'  ensemble {n:2d}: validation AP {100 * report["ap"]:.1f} %')
@@ -115,7 +117,7 @@ def main(args):
     else:
         n_members = args.ensemble
     cfg = ModelConfig(model=args.model, d=data.d, n_modes=data.n_modes, n_members=n_members,
-                      n_layers=args.layers)
+                      n_layers=args.layers, inputs=args.inputs)
     model, log, risks, labels, report = _fit(data, train_idx, val_idx, cfg, settings, args)
     threshold = training.choose_threshold(labels, risks)
     info = {
