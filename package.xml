@@ -20,6 +20,7 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <!-- Not in rosdep's default keys: install with pip (see README): torch==2.13.0, mcap,
        mcap-ros2-support, safetensors. -->
 

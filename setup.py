@@ -43,6 +43,8 @@ setup(
         # the benchmark world (riskmonitor_ros.sim)
         'highway-env==1.12.1',
         'gymnasium==1.4.0',
+        # the paper's evaluation: the test-set balancing is an integer program (scipy.optimize.milp)
+        'scipy>=1.9',
     ],
     extras_require={
         'cpu': ['torch==2.13.0'],
