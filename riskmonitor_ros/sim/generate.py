@@ -40,6 +40,23 @@ def run_specs(split, set_name, n_runs, seed):
             for k in range(n_runs)]
 
 
+def scene_run_specs(split, runs_per_scene, seed, tag=''):
+    """Return [(run index, scene name, run seed)] of runs_per_scene {scene name: runs}, in order.
+
+    Seeds derive from (seed, split, scene, tag, k), so a scene's k-th run is the same whatever
+    the other scenes' counts; a different `tag` gives independent runs (preliminary runs).
+    """
+    specs = []
+    for name, n_runs in runs_per_scene.items():
+        if scenarios.scene(name).split != split:
+            raise ValueError(f'scene {name} is not in split {split}')
+        key = zlib.crc32(f'{split}/{name}/{tag}'.encode())
+        seeds = [np.random.SeedSequence([seed, key, k]).generate_state(1)[0]
+                 for k in range(int(n_runs))]
+        specs += [(len(specs) + k, name, int(s)) for k, s in enumerate(seeds)]
+    return specs
+
+
 def _bf16(x):
     # Tokens are stored at bfloat16 precision (what training keeps anyway): halves bag size.
     return torch.from_numpy(np.ascontiguousarray(x, np.float32)).bfloat16().float().numpy()
@@ -131,7 +148,15 @@ def imap_runs(specs, planner_path, workers, perception=None, controller=None,
 def generate_bag(path, split, set_name, n_runs, planner_path, seed=0, workers=2,
                  overwrite=False, progress=True, perception=None, controller=None):
     """Write a token bag of n_runs closed-loop runs; return a summary dict."""
-    specs = run_specs(split, set_name, n_runs, seed)
+    return write_runs_bag(path, run_specs(split, set_name, n_runs, seed), planner_path,
+                          {'riskmonitor.split': split, 'riskmonitor.set': set_name,
+                           'riskmonitor.seed': str(seed)}, workers, overwrite, progress,
+                          perception, controller, desc=f'{split}_{set_name}')
+
+
+def write_runs_bag(path, specs, planner_path, custom_data=None, workers=2, overwrite=False,
+                   progress=True, perception=None, controller=None, desc='runs'):
+    """Write a token bag of the closed-loop runs `specs` (no brake); return a summary dict."""
     model, info = load_planner(planner_path)
     perception, controller = perception or PerceptionConfig(), controller or ControllerConfig()
     planner_config = {'name': PLANNER_NAME, 'weights_sha256': info['weights_sha256'],
@@ -142,8 +167,8 @@ def generate_bag(path, split, set_name, n_runs, planner_path, seed=0, workers=2,
     writer = bag.BagWriter(path, overwrite=overwrite)
     try:
         results = imap_runs(specs, planner_path, workers, perception, controller)
-        for meta, frames in tqdm(results, total=len(specs), desc=f'{split}_{set_name}',
-                                 unit='run', disable=not progress):
+        for meta, frames in tqdm(results, total=len(specs), desc=desc, unit='run',
+                                 disable=not progress):
             meta['start_ns'] = stamp
             for tensors in frames:
                 writer.write_frame(stamp, tensors)
@@ -156,8 +181,7 @@ def generate_bag(path, split, set_name, n_runs, planner_path, seed=0, workers=2,
             dataset.META_PLANNER: PLANNER_NAME, dataset.META_D: str(model.cfg.d),
             dataset.META_N_MODES: str(model.cfg.n_modes),
             META_PLANNER_CONFIG: json.dumps(planner_config, sort_keys=True),
-            META_RUNS: json.dumps(runs), 'riskmonitor.split': split,
-            'riskmonitor.set': set_name, 'riskmonitor.seed': str(seed)})
+            META_RUNS: json.dumps(runs), **(custom_data or {})})
     finally:
         writer.close()
     return summarize(runs, time.perf_counter() - start, path)
