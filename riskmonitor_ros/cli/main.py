@@ -4,6 +4,7 @@ import sys
 
 from riskmonitor_ros.bag import BagError
 from riskmonitor_ros.checkpoint import CheckpointError
+from riskmonitor_ros.cli import bench as bench_verb
 from riskmonitor_ros.cli import demo as demo_verb
 from riskmonitor_ros.cli import eval as eval_verb
 from riskmonitor_ros.cli import record as record_verb
@@ -23,6 +24,7 @@ VERBS = {
     'record': record_verb,
     'demo': demo_verb,
     'sim': sim_verb,
+    'bench': bench_verb,
 }
 
 # Errors of the user's input: one clear line and a non-zero exit, no traceback.
