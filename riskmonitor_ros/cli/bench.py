@@ -29,6 +29,9 @@ def add_arguments(parser):
                        help='keep the bags of an earlier run in --out/data (same settings)')
     paper.add_argument('--overwrite', action='store_true',
                        help='write into an --out that already holds results.json')
+    paper.add_argument('--domain-id', type=int, default=None,
+                       help='ROS domain of the closed loop through ROS (default: '
+                            'ROS_DOMAIN_ID or 0)')
     paper.add_argument('--quiet', action='store_true', help='no progress bars')
 
 
@@ -42,7 +45,7 @@ def main(args):
     make = paper.BenchSettings.quick if args.quick else paper.BenchSettings.full
     settings = make(seed=args.seed, workers=args.workers)
     results = paper.run(args.out, settings, progress=not args.quiet,
-                        reuse_data=args.reuse_data, quick=args.quick)
+                        reuse_data=args.reuse_data, quick=args.quick, domain_id=args.domain_id)
     print(f'wrote {args.out / "results.json"}, {args.out / "report.md"} and '
           f'{args.out / "plots"} in {results["timing_s"]["total"] / 60:.1f} min')
     ros = results['ros_vs_inprocess']

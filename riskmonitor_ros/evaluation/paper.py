@@ -94,6 +94,7 @@ class Bench:
     out: Path
     settings: BenchSettings
     progress: bool = True
+    domain_id: int | None = None  # of the closed loop through ROS
     timing_s: dict = field(default_factory=dict)
     results: dict = field(default_factory=dict)
 
@@ -334,7 +335,7 @@ def closed_loop_stage(bench, checkpoint_path, threshold):
     bench.log('closed loop through ROS: riskmonitor_node in its own process')
     ros_records = ros_loop.run_ros_closed_loop(
         'test', 'critical', s.ros_runs_per_scene, checkpoint_path, threshold,
-        pipeline.PLANNER_PATH, s.seed, progress=bench.progress)
+        pipeline.PLANNER_PATH, s.seed, domain_id=bench.domain_id, progress=bench.progress)
     inprocess = [r for r in records if r['policy'] == 'riskmonitor'
                  and r['scenario_type'] in scenarios.CRITICAL_KINDS]
     if s.ros_runs_per_scene != s.critical_runs_per_scene:
@@ -372,9 +373,9 @@ def _stage(bench, name):
     return Timer()
 
 
-def run(out_dir, settings, progress=True, reuse_data=False, quick=False):
+def run(out_dir, settings, progress=True, reuse_data=False, quick=False, domain_id=None):
     """Run the whole benchmark into out_dir; return the results dict (also results.json)."""
-    bench = Bench(Path(out_dir), settings, progress)
+    bench = Bench(Path(out_dir), settings, progress, domain_id=domain_id)
     bench.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     threads = torch.get_num_threads()

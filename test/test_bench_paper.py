@@ -1,0 +1,51 @@
+"""`riskmonitor bench paper --quick` end to end: every stage, the report and its schema."""
+import json
+import subprocess
+import sys
+
+from ros_harness import next_domain_id, ros_env
+
+METHODS = {'RiskMonitor', 'LP-FCN', 'RBD', 'GMM', 'MC Dropout'}
+POLICIES = {'planner', 'corridor', 'riskmonitor', 'oracle'}
+
+
+def test_quick_paper_benchmark_end_to_end(tmp_path):
+    domain = next_domain_id()
+    out = tmp_path / 'paper'
+    result = subprocess.run(
+        [sys.executable, '-m', 'riskmonitor_ros.cli.main', 'bench', 'paper', '--quick',
+         '--out', str(out), '--domain-id', str(domain), '--quiet'],
+        env=ros_env(domain), capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    results = json.loads((out / 'results.json').read_text())
+    # The issue's schema: open_loop[SET][METHOD] metrics, closed_loop[TYPE][POLICY], false brakes.
+    assert set(results['open_loop']) == {'nominal', 'critical'}
+    for set_results in results['open_loop'].values():
+        assert set(set_results) == METHODS
+        for method, entry in set_results.items():
+            for key in ('auroc', 'ap', 'pr30', 'pr50', 'pr70', 'pr100'):
+                assert 0.0 <= entry[key] <= 1.0, (method, key)
+                low, high = entry['ci'][key]
+                assert low <= high
+            assert 'ece' in entry
+    assert {'stationary', 'frontal', 'side', 'average'} <= set(results['closed_loop'])
+    for by_policy in results['closed_loop'].values():
+        assert set(by_policy) == POLICIES
+        for entry in by_policy.values():
+            assert 0.0 <= entry['collision_rate'] <= 1.0 and 0.0 <= entry['ncap_score'] <= 5.0
+    assert set(results['false_brake_rate']) == POLICIES
+    assert results['false_brake_rate']['planner'] == 0.0  # the planner alone never brakes
+    # The balanced critical test set meets the integer program's share.
+    balance = results['data']['test_critical']['balance']
+    assert 0.46 <= balance['collision_share'] <= 0.54
+    # RiskMonitor through ROS decides exactly as the in-process path.
+    ros = results['ros_vs_inprocess']
+    assert ros['frames'] > 0 and ros['brake_decisions_differ'] == 0
+    assert set(results['ablations']) == {'ensemble_size', 'mixup_alpha', 'decoder_layers',
+                                         'inputs'}
+    report = (out / 'report.md').read_text()
+    assert '| RiskMonitor |' in report and 'Closed loop' in report
+    for plot in ('pr_curves_nominal', 'pr_curves_critical', 'closed_loop_collision_rate',
+                 'ablations'):
+        assert (out / 'plots' / f'{plot}.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert results['timing_s']['total'] < 300  # the issue's --quick budget
