@@ -410,7 +410,10 @@ def run(out_dir, settings, progress=True, reuse_data=False, quick=False, domain_
         torch.set_num_threads(threads)
     results = {
         'open_loop': open_results,
-        'closed_loop': closed['closed_loop'],
+        # The table is per critical scenario type; nominal collisions stand apart.
+        'closed_loop': {k: v for k, v in closed['closed_loop'].items() if k != 'nominal'},
+        'nominal_closed_loop': closed['closed_loop'].get('nominal'),
+        'closed_loop_runs': closed.get('runs'),
         'false_brake_rate': closed['false_brake_rate'],
         'speed_loss': closed.get('speed_loss'),
         'ros_vs_inprocess': closed['ros_vs_inprocess'],
