@@ -1,0 +1,1 @@
+"""The paper's evaluation: baselines, statistics, closed loop, report."""
