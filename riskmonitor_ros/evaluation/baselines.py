@@ -1,4 +1,4 @@
-"""The paper's prediction-driven baselines (Sec. 4.1 and its appendix): RBD, GMM, MC Dropout.
+"""The paper's prediction-driven baselines: RBD, the chained GMM and MC Dropout.
 
 Each reads the planner's own outputs of a frame (frames.PlannerFrames) and maps them to a risk
 behind one interface, Method: `fit` on validation frames, then `score` gives (F,) float64 risks,
@@ -21,7 +21,7 @@ from riskmonitor_ros.sim.pipeline import PLANNER_PATH
 from riskmonitor_ros.sim.planner import AGENT_FEATURES, load_planner, STEP_SCALE_M
 
 CHUNK_FRAMES = 1024  # frames per padded batch: a few MB at N_a = 16
-# sigma0 candidates, m^2: from a tenth of a lane width squared to a car length squared.
+# sigma0 candidates, m^2: a step-1 standard deviation from 0.22 m to 4.5 m.
 SIGMA0_GRID = tuple(np.geomspace(0.05, 20.0, 25))
 
 

@@ -145,11 +145,11 @@ def load_planner_frames(bag_paths, allow_truncated=False,
     """
     columns = {k: [] for k in ('plan', 'loss', 'waypoints', 'trajectories', 'scores', 'boxes')}
     stamps, bag_ids, seqs, scenes, kinds = [], [], [], [], []
-    d = n_steps = None
+    d = n_modes = n_steps = None  # the same for every bag, as load_dataset insists
     seq_base = 0
     for b, path in enumerate(bag_paths):
         info = bag.read_info(path, allow_truncated=allow_truncated)
-        d, n_modes = dataset.bag_geometry(info, path, d, None)
+        d, n_modes = dataset.bag_geometry(info, path, d, n_modes)
         report = bag.ReadReport()
         bag_stamps = []
         for frame in bag.iter_frames(path, NEEDED_TOPICS, allow_truncated=allow_truncated,
