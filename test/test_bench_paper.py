@@ -5,7 +5,7 @@ import sys
 
 from ros_harness import next_domain_id, ros_env
 
-METHODS = {'RiskMonitor', 'LP-FCN', 'RBD', 'GMM', 'MC Dropout'}
+METHODS = {'RiskMonitor', 'LP-FCN', 'RBD', 'RBD (all modes)', 'GMM', 'MC Dropout'}
 POLICIES = {'planner', 'corridor', 'riskmonitor', 'oracle'}
 
 

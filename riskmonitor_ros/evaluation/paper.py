@@ -251,7 +251,8 @@ def open_loop(bench, train_set, val_set, test_sets):
     for name, cfg in (('RiskMonitor', {}), ('LP-FCN', {'model': 'lpfcn'})):
         bench.log(f'training {name} ({s.members} members, {s.epochs} epochs)')
         methods[name], logs[name] = train_method(name, train_set, s, cfg)
-    methods['RBD'] = baselines.RBD()
+    methods['RBD'] = baselines.RBD()  # the top-scored mode of each agent, as a planner's loss
+    methods['RBD (all modes)'] = baselines.RBD(mode='all')  # every mode an agent of its own
     methods['GMM'] = baselines.GMM()
     methods['MC Dropout'] = baselines.MCDropout(k=s.mc_dropout_k, seed=s.seed)
     results, scores = {}, {}
@@ -273,10 +274,14 @@ def method_costs(methods, eval_set):
     i = int(np.argmax(eval_set.tokens.n_agents()))
     one = EvalSet('one frame', _one_frame_tokens(eval_set.tokens, i), eval_set.frames.subset([i]))
     costs = {name: time_per_frame_ms(lambda m=m: _score(m, one)) for name, m in methods.items()}
+    n_agents = int(eval_set.tokens.n_agents()[i])
     mc = methods.get('MC Dropout')
-    if mc is not None and hasattr(mc, 'cost_per_frame_ms'):
-        costs['MC Dropout (K full planner passes)'] = mc.cost_per_frame_ms(one.frames)
-    return {'n_agents': int(eval_set.tokens.n_agents()[i]), 'ms_per_frame': costs}
+    if mc is not None:
+        # What MC Dropout costs a planner that cannot be cut open after its plan token.
+        full = mc.cost_per_frame_ms(n_agents=max(n_agents, 1))
+        costs[f'MC Dropout, {mc.k} full planner passes'] = full['full_planner_ms']
+        costs[f'MC Dropout, {mc.k} full planner passes batched'] = full['full_planner_batched_ms']
+    return {'n_agents': n_agents, 'ms_per_frame': costs}
 
 
 def _one_frame_tokens(tokens, i):
