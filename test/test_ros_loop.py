@@ -14,7 +14,7 @@ from riskmonitor_ros.sim.episode import FrameContext, FrameOutput, run_episode
 from riskmonitor_ros.sim.pipeline import CHECKPOINT_PATH, PLANNER_PATH
 from riskmonitor_ros.sim.planner import load_planner
 from riskmonitor_ros.sim.policies import RiskMonitorPolicy
-from riskmonitor_ros.sim.ros_brake import FrameClock, RosBrakeSource
+from riskmonitor_ros.sim.ros_brake import FrameClock, node_process, RosBrakeSource
 
 SCENE = 'stationary-2lane-obstacle-23'  # the risk crosses the default threshold: it brakes
 
@@ -62,17 +62,36 @@ def test_ros_loop_brakes_as_the_in_process_policy():
     assert cmp['first_differences'] == [(SCENE, ros[0]['seed'], 0)]
 
 
+def _frame(d, n_modes=6, n_agents=1):
+    return FrameOutput(0.0, np.zeros(d, np.float32), np.zeros((n_agents, n_modes, d), np.float32),
+                       np.zeros((6, 2)), np.zeros((n_agents, n_modes, 6, 2)),
+                       np.ones((n_agents, n_modes)) / n_modes, np.zeros((n_agents, 5)))
+
+
 def test_missing_node_is_a_clear_timeout_error():
-    out = FrameOutput(0.0, np.zeros(8, np.float32), np.zeros((1, 2, 8), np.float32),
-                      np.zeros((6, 2)), np.zeros((1, 2, 6, 2)), np.ones((1, 2)) / 2,
-                      np.zeros((1, 5)))
     with RosBrakeSource(next_domain_id(), timeout_s=0.5) as source:
         start = time.monotonic()
         with pytest.raises(RuntimeError, match=r'no status .* within 0.5 s for frame 0 of run 0,'
                                                r' stamp 1700000000000000000 ns.*instead: nothing'):
-            source(out, FrameContext(0, 0.0, 0.0, None))
+            source(_frame(8), FrameContext(0, 0.0, 0.0, None))
         assert time.monotonic() - start < 3.0
         assert source.brakes == []
+
+
+def test_stale_inside_a_run_and_invalid_tokens_are_errors():
+    domain = next_domain_id()
+    with node_process(CHECKPOINT_PATH, domain, timeout_s=0.3) as node, \
+            RosBrakeSource(domain, node=node) as source:
+        source.wait_for_node()
+        time.sleep(0.5)  # stale since start-up: harmless before a run's first frame
+        assert source(_frame(256), FrameContext(0, 0.0, 0.0, None)) in (True, False)
+        time.sleep(0.8)  # a pause inside the run longer than the node's timeout_s
+        with pytest.raises(RuntimeError, match=r'fault status instead of the status of frame 1 '
+                                               r'of run 0.*stale'):
+            source(_frame(256), FrameContext(1, 0.5, 0.0, None))
+        with pytest.raises(RuntimeError, match=r'fault status .* frame 0 of run 1.*invalid'):
+            source(_frame(8), FrameContext(0, 0.0, 0.0, None))  # d 8, the checkpoint's is 256
+        assert len(source.brakes) == 0  # the failed frames left no decision behind
 
 
 def test_frame_clock_separates_runs_with_exact_stamps():

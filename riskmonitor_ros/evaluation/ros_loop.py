@@ -42,7 +42,7 @@ def _record(index, scene, seed, run, source, v_ref, wall_s, policy_s):
         'mean_speed': float(np.mean([pose[3] for pose in run.ego_poses])),
         'wall_s': wall_s, 'policy_ms_per_frame': 1e3 * policy_s / max(frames, 1),
         'risks': list(source.risks), 'brakes': list(source.brakes),
-        'stamps_ns': list(source.stamps_ns)}
+        'stamps_ns': list(source.stamps_ns), 'round_trip_ms': list(source.round_trip_ms)}
 
 
 def _default_domain():
@@ -55,8 +55,9 @@ def run_ros_closed_loop(split, set_name, runs_per_scene, checkpoint=None, thresh
     """Run every scene of a split's set `runs_per_scene` times with riskmonitor_node braking.
 
     Same runs, order and record fields as closed_loop.run_closed_loop (policy 'riskmonitor_ros';
-    plus the frames' stamps). checkpoint and planner_path default to the bundled ones,
-    threshold None is the checkpoint's, domain_id None is $ROS_DOMAIN_ID or a random one;
+    plus the frames' stamps and publish-to-status round trips, ms). checkpoint and planner_path
+    default to the bundled ones, threshold None is the checkpoint's, domain_id None is
+    $ROS_DOMAIN_ID or a random one;
     `scenes` (names) keeps only those scenes' runs, with the seeds they have in the whole set.
     Raises RuntimeError when the node fails, faults or does not answer a frame.
     """

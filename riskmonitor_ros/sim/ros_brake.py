@@ -132,7 +132,8 @@ class RosBrakeSource:
     """Brake source for run_episode: publish each frame's tokens, return the node's brake.
 
     `.risks` and `.brakes` hold the current run's per-frame history (as RiskMonitorPolicy's),
-    `.stamps_ns` its frame stamps. A new run starts at frame 0 or after `reset()`.
+    `.stamps_ns` its frame stamps and `.round_trip_ms` the time from publishing a frame to its
+    status. A new run starts at frame 0 or after `reset()`.
     """
 
     def __init__(self, domain_id, plan_topic=PLAN_TOPIC, motion_topic=MOTION_TOPIC,
@@ -165,6 +166,7 @@ class RosBrakeSource:
         self.risks: list[float] = []
         self.brakes: list[bool] = []
         self.stamps_ns: list[int] = []
+        self.round_trip_ms: list[float] = []
 
     def _on_status(self, msg):
         values = {kv.key: kv.value for kv in msg.status[0].values}
@@ -204,10 +206,12 @@ class RosBrakeSource:
         stamp_ns = self.clock.stamp_ns(context.time_s)
         first = not self.stamps_ns
         self._faults.clear()
+        start = time.monotonic()
         self.plan_pub.publish(tokens.array_to_image(_bf16(out.plan_token), stamp_ns))
         self.motion_pub.publish(tokens.array_to_image(_bf16(out.motion_tokens), stamp_ns))
         values = self._wait_for_status(stamp_ns, context.frame, first)
         risk, brake = float(values['risk']), values['brake'] == 'true'
+        self.round_trip_ms.append((time.monotonic() - start) * 1e3)
         self.stamps_ns.append(stamp_ns)
         self.risks.append(risk)
         self.brakes.append(brake)
