@@ -1,4 +1,4 @@
-"""Closed-loop braking evaluation (the paper's collision avoidance test, Tab. 5), in-process.
+"""Closed-loop braking evaluation (the paper's collision avoidance test), in-process.
 
 Every scene of a set runs `runs_per_scene` times with seeded jitter under every brake policy
 (`sim.policies`); the seeds are those of `generate.run_specs`, the same for every policy, so
