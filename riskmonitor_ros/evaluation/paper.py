@@ -188,8 +188,9 @@ def train_method(name, train_set, settings, cfg_overrides=None, train_overrides=
     """Train an ensemble on all frames of the train set; return (EnsembleMethod, train log)."""
     cfg = ModelConfig(d=train_set.tokens.d, n_modes=train_set.tokens.n_modes,
                       n_members=settings.members, **(cfg_overrides or {}))
-    train = training.TrainSettings(epochs=settings.epochs, mixup_alpha=settings.mixup_alpha,
-                                   seed=settings.seed, **(train_overrides or {}))
+    train = training.TrainSettings(**{'epochs': settings.epochs,
+                                      'mixup_alpha': settings.mixup_alpha,
+                                      'seed': settings.seed, **(train_overrides or {})})
     model, log = training.train_ensemble(train_set.tokens, np.arange(len(train_set.tokens)),
                                          cfg, train, progress=False)
     return EnsembleMethod(name, model), {'config': cfg.to_dict(), 'settings': train.to_dict(),

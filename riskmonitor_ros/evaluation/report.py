@@ -41,7 +41,7 @@ def open_loop_table(set_results):
     best = {}
     for key, _ in TABLE_METRICS:
         values = {m: r.get(key) for m, r in set_results.items() if r.get(key) is not None}
-        if values:
+        if len(set(values.values())) > 1:  # no bold where every method ties
             pick = min if key in LOWER_IS_BETTER else max
             best[key] = pick(values.values())
     for method, entry in set_results.items():
@@ -82,7 +82,10 @@ def ablation_table(factor, rows):
 def data_table(data):
     """Return the bags' sizes and collision shares."""
     lines = ['| Bag | runs | frames | collision frames |', '|---|---|---|---|']
-    for name, entry in data.items():
+    order = [f'{split}_{kind}' for split in ('train', 'val', 'test')
+             for kind in ('nominal', 'critical')]
+    for name in sorted(data, key=lambda n: order.index(n) if n in order else len(order)):
+        entry = data[name]
         bag = entry.get('bag', entry)
         lines.append(f'| {name} | {bag["runs"]} | {bag["frames"]:,} | '
                      f'{bag["collision_frames"]:,} ({_pct(bag["collision_frame_share"])} %) |')
