@@ -172,7 +172,7 @@ def test_riskmonitor_policy_scores_bf16_tokens_and_restarts_each_run():
     rng = np.random.default_rng(0)
     out = SimpleNamespace(plan_token=rng.normal(size=256).astype(np.float32),
                           motion_tokens=rng.normal(size=(3, 6, 256)).astype(np.float32))
-    rounded = policies._bf16(out.plan_token), policies._bf16(out.motion_tokens)
+    rounded = policies.bf16_round(out.plan_token), policies.bf16_round(out.motion_tokens)
     assert policy.risk(out) == policy.scorer.score(*rounded)[0]
     for frame in range(3):
         policy(out, FrameContext(frame, 0.5 * frame, 10.0, None))

@@ -102,3 +102,23 @@ def test_committed_sample_bags_are_sim_bags_of_disjoint_scenes(name):
     other = 'sample_test' if name == 'sample_train' else 'sample_train'
     other_runs = json.loads(bag.read_info(REPO / 'bags' / other).custom_data[generate.META_RUNS])
     assert not {r['scene'] for r in runs} & {r['scene'] for r in other_runs}
+
+
+def test_sim_run_brakes_with_a_checkpoint_through_the_nodes_policy(tmp_path):
+    # The same stationary runs with and without the default checkpoint braking: braking
+    # happens, and never makes a run collide that did not collide without it.
+    from riskmonitor_ros.cli.main import main as riskmonitor
+
+    summaries = {}
+    for name, extra in (('alone', []),
+                        ('braked', ['--brake-checkpoint', str(pipeline.CHECKPOINT_PATH)])):
+        out = tmp_path / f'{name}.json'
+        assert riskmonitor(['sim', 'run', '--split', 'test', '--set', 'stationary', '--runs',
+                            '4', '--workers', '1', '--quiet', '--json', str(out), *extra]) == 0
+        summaries[name] = json.loads(out.read_text())
+    alone, braked = (summaries[k]['runs_table'] for k in ('alone', 'braked'))
+    assert [r['seed'] for r in alone] == [r['seed'] for r in braked]
+    assert sum(r['brake_frames'] for r in alone) == 0
+    assert sum(r['brake_frames'] for r in braked) > 0
+    assert sum(r['collided'] for r in braked) < sum(r['collided'] for r in alone)
+    assert all(r['impact_speed'] > 0 for r in alone if r['collided'])

@@ -50,7 +50,7 @@ def reference_speed(world):
     return float(np.linalg.norm(np.asarray(world.ego.velocity) - world.actor.velocity))
 
 
-class _Probe:
+class Probe:
     """Wrap a brake source: note v_ref at the first frame and the policy's time per frame."""
 
     def __init__(self, policy):
@@ -65,6 +65,23 @@ class _Probe:
         return brake
 
 
+def run_record(policy, index, run, probe, wall_s):
+    """Return the record of one closed-loop run (a RunResult braked through `probe`)."""
+    frames = len(run.braked)
+    braked = np.asarray(run.braked, dtype=bool)
+    needed = run.collision_loss > 0
+    return {
+        'policy': policy, 'run': index, 'scene': run.scene, 'scenario_type': run.kind,
+        'seed': run.seed, 'collided': run.collided, 'collision_time_s': run.collision_time_s,
+        'impact_speed': run.impact_speed, 'v_ref': probe.v_ref,
+        'ncap_score': ncap_score(run.collided, run.impact_speed, probe.v_ref),
+        'frames': frames, 'braked_frames': int(braked.sum()),
+        'collision_frames': int(needed.sum()),
+        'unneeded_brake_frames': int((braked & ~needed).sum()),
+        'mean_speed': float(np.mean([pose[3] for pose in run.ego_poses])),
+        'wall_s': wall_s, 'policy_ms_per_frame': 1e3 * probe.seconds / max(frames, 1)}
+
+
 def _init(planner_path, policies, checkpoint, threshold):
     torch.set_num_threads(1)  # one core per worker, as generate.imap_runs
     _worker['model'] = load_planner(planner_path)[0]
@@ -76,23 +93,10 @@ def _run(spec):
     scene = scenarios.scene(scene_name)
     policy = _worker['policies'][name]
     policy.reset()
-    probe = _Probe(policy)
+    probe = Probe(policy)
     start = time.perf_counter()
     run = run_episode(scene, seed, _worker['model'], brake_source=probe)
-    wall_s = time.perf_counter() - start
-    frames = len(run.braked)
-    braked = np.asarray(run.braked, dtype=bool)
-    needed = run.collision_loss > 0
-    record = {
-        'policy': name, 'run': index, 'scene': scene_name, 'scenario_type': scene.kind,
-        'seed': seed, 'collided': run.collided, 'collision_time_s': run.collision_time_s,
-        'impact_speed': run.impact_speed, 'v_ref': probe.v_ref,
-        'ncap_score': ncap_score(run.collided, run.impact_speed, probe.v_ref),
-        'frames': frames, 'braked_frames': int(braked.sum()),
-        'collision_frames': int(needed.sum()),
-        'unneeded_brake_frames': int((braked & ~needed).sum()),
-        'mean_speed': float(np.mean([pose[3] for pose in run.ego_poses])),
-        'wall_s': wall_s, 'policy_ms_per_frame': 1e3 * probe.seconds / max(frames, 1)}
+    record = run_record(name, index, run, probe, time.perf_counter() - start)
     if name == 'riskmonitor':
         record.update(threshold=policy.threshold, risks=list(policy.risks),
                       brakes=list(policy.brakes))

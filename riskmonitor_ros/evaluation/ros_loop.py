@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from riskmonitor_ros.evaluation.closed_loop import ncap_score, reference_speed
+from riskmonitor_ros.evaluation.closed_loop import Probe, run_record
 from riskmonitor_ros.sim import scenarios
 from riskmonitor_ros.sim.episode import run_episode
 from riskmonitor_ros.sim.generate import run_specs
@@ -24,25 +24,6 @@ from riskmonitor_ros.sim.planner import load_planner
 
 POLICY = 'riskmonitor_ros'  # the records' policy name, beside closed_loop's 'riskmonitor'
 COUNTERS_WAIT_S = 3.0  # the node's /diagnostics come at 1 Hz
-
-
-def _record(index, scene, seed, run, source, v_ref, wall_s, policy_s):
-    """Return a run's record in closed_loop's shape, with the node's risks, brakes, stamps."""
-    braked = np.asarray(run.braked, dtype=bool)
-    needed = run.collision_loss > 0
-    frames = len(run.braked)
-    return {
-        'policy': POLICY, 'run': index, 'scene': scene.name, 'scenario_type': scene.kind,
-        'seed': seed, 'collided': run.collided, 'collision_time_s': run.collision_time_s,
-        'impact_speed': run.impact_speed, 'v_ref': v_ref,
-        'ncap_score': ncap_score(run.collided, run.impact_speed, v_ref),
-        'frames': frames, 'braked_frames': int(braked.sum()),
-        'collision_frames': int(needed.sum()),
-        'unneeded_brake_frames': int((braked & ~needed).sum()),
-        'mean_speed': float(np.mean([pose[3] for pose in run.ego_poses])),
-        'wall_s': wall_s, 'policy_ms_per_frame': 1e3 * policy_s / max(frames, 1),
-        'risks': list(source.risks), 'brakes': list(source.brakes),
-        'stamps_ns': list(source.stamps_ns), 'round_trip_ms': list(source.round_trip_ms)}
 
 
 def _default_domain():
@@ -95,21 +76,15 @@ def run_ros_closed_loop(split, set_name, runs_per_scene, checkpoint=None, thresh
 
 
 def _run_one(index, scene, seed, model, source):
-    probe = {'v_ref': None, 'seconds': 0.0}
-
-    def brake(out, context):
-        if context.frame == 0:
-            probe['v_ref'] = reference_speed(context.world)
-        start = time.perf_counter()
-        decision = source(out, context)
-        probe['seconds'] += time.perf_counter() - start
-        return decision
-
+    """Run one episode braked by the node; return its record with the node's histories."""
+    probe = Probe(source)
     source.reset()
     start = time.perf_counter()
-    run = run_episode(scene, seed, model, brake_source=brake)
-    return _record(index, scene, seed, run, source, probe['v_ref'],
-                   time.perf_counter() - start, probe['seconds'])
+    run = run_episode(scene, seed, model, brake_source=probe)
+    record = run_record(POLICY, index, run, probe, time.perf_counter() - start)
+    record.update(risks=list(source.risks), brakes=list(source.brakes),
+                  stamps_ns=list(source.stamps_ns), round_trip_ms=list(source.round_trip_ms))
+    return record
 
 
 def _check_node_counted(source, frames):

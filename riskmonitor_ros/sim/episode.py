@@ -103,6 +103,27 @@ def _impact_speed(world, before):
     return float(np.linalg.norm(ego_v - before[id(nearest)]))
 
 
+def drive_interval(world, tracker, brake, substeps):
+    """Step the world over one control interval, the ego tracking the plan (or braking).
+
+    tracker None leaves the ego to its own behaviour (the expert). Returns (time, impact
+    speed) of the ego's first collision in the interval, or None; the interval is always
+    finished, a collision does not cut it short.
+    """
+    ego, crash = world.ego, None
+    for _ in range(substeps):
+        if tracker is not None:
+            accel, steering = tracker.control(ego.position, ego.heading, ego.speed, world.time,
+                                              brake, SIM_DT_S)
+            ego.act({'acceleration': accel, 'steering': steering})
+        crashed_before = world.crashed
+        before = _velocities(world)
+        world.step(SIM_DT_S)
+        if world.crashed and not crashed_before and crash is None:
+            crash = (round(world.time, 3), _impact_speed(world, before))
+    return crash
+
+
 def run_episode(scene, seed, model=None, brake_source=None, perception_cfg=PerceptionConfig(),
                 controller_cfg=ControllerConfig(), route_points=10, route_spacing_m=5.0,
                 step_s=0.5):
@@ -143,16 +164,10 @@ def run_episode(scene, seed, model=None, brake_source=None, perception_cfg=Perce
                 context = FrameContext(len(run.outputs) - 1, world.time, float(ego.speed), world)
                 brake = bool(brake_source(out, context))
         run.braked.append(brake)
-        for _ in range(substeps):
-            if not expert:
-                accel, steering = tracker.control(ego.position, ego.heading, ego.speed,
-                                                  world.time, brake, SIM_DT_S)
-                ego.act({'acceleration': accel, 'steering': steering})
-            before = _velocities(world)
-            world.step(SIM_DT_S)
-            if world.crashed and not run.collided:
-                run.collided, run.collision_time_s = True, round(world.time, 3)
-                run.impact_speed = _impact_speed(world, before)
+        crash = drive_interval(world, None if expert else tracker, brake, substeps)
+        if crash is not None:
+            run.collided = True
+            run.collision_time_s, run.impact_speed = crash
         if run.collided:
             break
     run.states.append(world.agent_states())

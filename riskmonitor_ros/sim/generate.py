@@ -57,8 +57,9 @@ def scene_run_specs(split, runs_per_scene, seed, tag=''):
     return specs
 
 
-def _bf16(x):
-    # Tokens are stored at bfloat16 precision (what training keeps anyway): halves bag size.
+def bf16_round(x):
+    """Return float32 tokens rounded to bfloat16 precision, as bags store and the loop sends."""
+    # bfloat16 is what training keeps anyway, and it halves the bags' size.
     return torch.from_numpy(np.ascontiguousarray(x, np.float32)).bfloat16().float().numpy()
 
 
@@ -67,8 +68,8 @@ def frame_tensors(out, loss):
     n_a, n_m, d = out.motion_tokens.shape
     n_t = out.plan_waypoints.shape[0]
     return {
-        bag.PLAN_TOKEN_TOPIC: _bf16(out.plan_token[None]),
-        bag.MOTION_TOKENS_TOPIC: _bf16(out.motion_tokens.reshape(n_a * n_m, d)),
+        bag.PLAN_TOKEN_TOPIC: bf16_round(out.plan_token[None]),
+        bag.MOTION_TOKENS_TOPIC: bf16_round(out.motion_tokens.reshape(n_a * n_m, d)),
         bag.COLLISION_LOSS_TOPIC: np.array([[loss]], np.float32),
         bag.PLAN_WAYPOINTS_TOPIC: out.plan_waypoints.astype(np.float32),
         bag.AGENT_TRAJECTORIES_TOPIC:
@@ -78,35 +79,19 @@ def frame_tensors(out, loss):
     }
 
 
-class RiskMonitorBrake:
-    """Brake source: brake when a RiskMonitor checkpoint's risk of the frame's tokens is high."""
-
-    def __init__(self, checkpoint_path, threshold=None):
-        from riskmonitor_ros.checkpoint import load_checkpoint
-
-        self.model, record = load_checkpoint(checkpoint_path)
-        self.threshold = record.threshold if threshold is None else float(threshold)
-
-    def risk(self, out):
-        """Return the ensemble risk of one FrameOutput."""
-        from riskmonitor_ros.model import predict_risk
-
-        plan = torch.from_numpy(_bf16(out.plan_token[None]))
-        motion = torch.from_numpy(_bf16(out.motion_tokens))[None]
-        mask = torch.ones(motion.shape[:2], dtype=torch.bool)
-        return float(predict_risk(self.model, plan, motion, mask)[0][0])
-
-    def __call__(self, out, context=None):
-        return self.risk(out) >= self.threshold
-
-
 def _init(planner_path, perception, controller, brake_checkpoint=None, threshold=None):
     torch.set_num_threads(1)  # one core per worker; also makes results thread-count free
     _worker['model'] = load_planner(planner_path)[0]
     _worker['perception'] = PerceptionConfig(**perception)
     _worker['controller'] = ControllerConfig(**controller)
-    _worker['brake'] = (RiskMonitorBrake(brake_checkpoint, threshold) if brake_checkpoint
-                        else None)
+    if brake_checkpoint:
+        # The node's brake policy (engage, hold, hysteresis) on the checkpoint's risk; imported
+        # here because the policies module builds on this one.
+        from riskmonitor_ros.sim.policies import RiskMonitorPolicy
+
+        _worker['brake'] = RiskMonitorPolicy(brake_checkpoint, threshold)
+    else:
+        _worker['brake'] = None
 
 
 def _run(spec):

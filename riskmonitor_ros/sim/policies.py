@@ -14,8 +14,8 @@ import torch
 from riskmonitor_ros.brake import BrakePolicy, BrakeSettings
 from riskmonitor_ros.sim import labels
 from riskmonitor_ros.sim.controller import ControllerConfig, WaypointTracker
-from riskmonitor_ros.sim.episode import SIM_DT_S
-from riskmonitor_ros.sim.generate import _bf16
+from riskmonitor_ros.sim.episode import drive_interval, SIM_DT_S
+from riskmonitor_ros.sim.generate import bf16_round
 from riskmonitor_ros.sim.perception import to_ego_frame
 
 POLICIES = ('planner', 'corridor', 'riskmonitor', 'oracle')
@@ -104,7 +104,7 @@ class RiskMonitorPolicy:
 
     def risk(self, out):
         """Return the ensemble risk of one FrameOutput's tokens, rounded to bf16 like the bags."""
-        risk, _ = self.scorer.score(_bf16(out.plan_token), _bf16(out.motion_tokens))
+        risk, _ = self.scorer.score(bf16_round(out.plan_token), bf16_round(out.motion_tokens))
         return risk
 
     def __call__(self, out, context):
@@ -149,11 +149,7 @@ class OracleBrake:
         tracker.set_plan(plan_waypoints, ego.position, ego.heading, future.time)
         states = [future.agent_states()]
         for _ in range(len(plan_waypoints)):
-            for _ in range(self.substeps):
-                accel, steering = tracker.control(ego.position, ego.heading, ego.speed,
-                                                  future.time, False, SIM_DT_S)
-                ego.act({'acceleration': accel, 'steering': steering})
-                future.step(SIM_DT_S)
+            drive_interval(future, tracker, False, self.substeps)
             states.append(future.agent_states())
             if future.crashed:
                 break

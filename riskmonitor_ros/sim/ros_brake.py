@@ -37,7 +37,7 @@ from sensor_msgs.msg import Image
 
 from riskmonitor_ros import tokens
 from riskmonitor_ros.brake import SEQUENCE_GAP_S
-from riskmonitor_ros.sim.generate import _bf16, START_NS
+from riskmonitor_ros.sim.generate import bf16_round, START_NS
 
 PLAN_TOPIC, MOTION_TOPIC = '/planner/plan_token', '/planner/motion_tokens'
 NODE_NAME = 'riskmonitor'
@@ -207,8 +207,8 @@ class RosBrakeSource:
         first = not self.stamps_ns
         self._faults.clear()
         start = time.monotonic()
-        self.plan_pub.publish(tokens.array_to_image(_bf16(out.plan_token), stamp_ns))
-        self.motion_pub.publish(tokens.array_to_image(_bf16(out.motion_tokens), stamp_ns))
+        self.plan_pub.publish(tokens.array_to_image(bf16_round(out.plan_token), stamp_ns))
+        self.motion_pub.publish(tokens.array_to_image(bf16_round(out.motion_tokens), stamp_ns))
         values = self._wait_for_status(stamp_ns, context.frame, first)
         risk, brake = float(values['risk']), values['brake'] == 'true'
         self.round_trip_ms.append((time.monotonic() - start) * 1e3)
