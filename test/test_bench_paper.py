@@ -36,8 +36,9 @@ def test_quick_paper_benchmark_end_to_end(tmp_path):
     assert set(results['false_brake_rate']) == POLICIES
     assert results['false_brake_rate']['planner'] == 0.0  # the planner alone never brakes
     # The balanced critical test set meets the integer program's share.
-    balance = results['data']['test_critical']['balance']
-    assert 0.46 <= balance['collision_share'] <= 0.54
+    critical = results['data']['test_critical']
+    assert 0.46 <= critical['balance']['collision_share'] <= 0.54
+    assert critical['bag']['collision_frame_share'] == critical['balance']['collision_share']
     # RiskMonitor through ROS decides exactly as the in-process path.
     ros = results['ros_vs_inprocess']
     assert ros['frames'] > 0 and ros['brake_decisions_differ'] == 0

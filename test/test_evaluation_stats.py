@@ -8,37 +8,53 @@ from riskmonitor_ros.evaluation.balance import balance_runs
 from riskmonitor_ros.evaluation.bootstrap import bootstrap, resample_index
 
 
-def _brute_force(t, c, min_runs, low, high, max_runs):
+def _brute_force(frames, collisions, min_runs, low, high, max_runs):
+    """Return (spread, total runs) of the best prefixes by enumeration (most runs), or None."""
     best = None
-    for runs in itertools.product(range(min_runs, max_runs + 1), repeat=len(t)):
-        runs = np.array(runs)
-        share = c @ runs / (t @ runs)
-        if runs.sum() <= max_runs and low <= share <= high:
-            key = (runs.max() - runs.min(), runs.sum())
+    ranges = [range(min_runs, len(t) + 1) for t in frames]
+    for runs in itertools.product(*ranges):
+        t = sum(sum(f[:r]) for f, r in zip(frames, runs))
+        c = sum(sum(k[:r]) for k, r in zip(collisions, runs))
+        if sum(runs) <= max_runs and low <= c / t <= high:
+            key = (max(runs) - min(runs), -sum(runs))
             best = key if best is None or key < best else best
-    return best
+    return best and (best[0], -best[1])
 
 
-@pytest.mark.parametrize('t, c', [
-    ([10.0, 12.0, 8.0], [7.0, 1.5, 4.0]),  # one scene above half, one far below
-    ([14.0, 9.0, 11.0], [2.0, 8.0, 6.0]),
-    ([10.0, 10.0], [5.0, 5.0]),  # balanced already: equal counts
+def _runs(rng, n_runs, frames, share):
+    t = rng.integers(frames - 3, frames + 4, n_runs).astype(float)
+    return t, np.minimum(t, rng.binomial(t.astype(int), share)).astype(float)
+
+
+@pytest.mark.parametrize('seed, shares', [
+    (0, (0.7, 0.15, 0.5)),  # one scene above half, one far below
+    (1, (0.2, 0.9, 0.55)),
+    (2, (0.5, 0.5)),
+    (3, (0.8, 0.05, 0.3, 0.6)),
 ])
-def test_balance_matches_brute_force(t, c):
-    t, c = np.array(t), np.array(c)
-    solution = balance_runs(t, c, min_runs=3, low=0.46, high=0.54, max_runs=30)
-    spread, total = _brute_force(t, c, 3, 0.46, 0.54, 30)
+def test_balance_matches_brute_force(seed, shares):
+    rng = np.random.default_rng(seed)
+    scenes = [_runs(rng, 9, 10, s) for s in shares]
+    frames, collisions = [t for t, _ in scenes], [c for _, c in scenes]
+    solution = balance_runs(frames, collisions, min_runs=3, low=0.46, high=0.54, max_runs=30)
+    spread, total = _brute_force(frames, collisions, 3, 0.46, 0.54, 30)
     assert solution.spread == spread and solution.runs.sum() == total
     assert np.all(solution.runs >= 3)
-    assert 0.46 <= solution.collision_share <= 0.54
-    assert solution.collision_share == pytest.approx(c @ solution.runs / (t @ solution.runs))
+    # The chosen prefixes' share, counted exactly, is inside the band.
+    t = sum(f[:r].sum() for f, r in zip(frames, solution.runs))
+    c = sum(k[:r].sum() for k, r in zip(collisions, solution.runs))
+    assert 0.46 <= c / t <= 0.54 and solution.collision_share == pytest.approx(c / t)
+    assert solution.frames == t
 
 
 def test_balance_without_a_solution_is_one_clear_error():
+    low = [np.full(5, 10.0), np.full(5, 10.0)], [np.full(5, 1.0), np.full(5, 2.0)]
     with pytest.raises(ValueError, match='no run counts give a collision share'):
-        balance_runs([10.0, 10.0], [1.0, 2.0], min_runs=3)  # every scene below 46 %
-    with pytest.raises(ValueError, match='collisions <= frames'):
-        balance_runs([10.0], [11.0])
+        balance_runs(*low, min_runs=3)  # every scene below 46 %
+    with pytest.raises(ValueError, match='collision frames <= frames'):
+        balance_runs([np.array([10.0])], [np.array([11.0])], min_runs=1)
+    with pytest.raises(ValueError, match='fewer than min_runs'):
+        balance_runs([np.full(2, 10.0)], [np.full(2, 5.0)], min_runs=3)
 
 
 def test_bootstrap_of_a_mean_matches_the_normal_theory():

@@ -2,7 +2,7 @@
 
 Stages, each writing under the output directory:
 1. data: token bags of the shipped planner on disjoint train / val / test scenes; the critical
-   test set balanced by the appendix's integer program over preliminary per-scene runs;
+   test set balanced by the appendix's integer program over a pool of runs per scene;
 2. open loop: RiskMonitor and LP-FCN (bagging, focal loss, mixup) trained on the train bags,
    thresholds and the GMM's sigma0 chosen on val, every method scored on both test sets with
    scene-bootstrap confidence intervals;
@@ -42,7 +42,7 @@ class BenchSettings:
     """Sizes of every stage; `full()` is the documented run, `quick()` the CI one."""
 
     scale: float = 1.0  # times pipeline.DATASET_RUNS
-    prelim_runs: int = 20  # preliminary runs per critical test scene (the paper: 100)
+    pool_runs: int = 100  # runs per critical test scene to balance from (the paper's 100)
     min_runs: int = 45  # balanced set: runs per scene at least (the paper's 45)
     max_runs: int = 1200  # balanced set: runs in all at most (the paper's 1200)
     share_low: float = 0.46
@@ -71,7 +71,7 @@ class BenchSettings:
     @classmethod
     def quick(cls, **overrides):
         """Return the CI run's settings: every stage, tiny sizes."""
-        return replace(cls(scale=0.04, prelim_runs=2, min_runs=2, max_runs=60, epochs=3,
+        return replace(cls(scale=0.04, pool_runs=8, min_runs=1, max_runs=60, epochs=3,
                            ablation_epochs=2, ensemble_sizes=(1, 2, 4), mixup_alphas=(0.0, 1.0),
                            layers=(1, 2), mc_dropout_k=5, n_boot=100,
                            critical_runs_per_scene=1, nominal_runs_per_scene=1,
@@ -110,29 +110,28 @@ def _bag_path(bench, split, set_name):
 
 
 def balanced_critical_test(bench):
-    """Run the preliminary runs, solve the integer program and write the balanced test bag."""
+    """Run a pool of runs per critical test scene; write the integer program's prefix of each."""
     s = bench.settings
     names = [sc.name for sc in scenarios.select('test', scenarios.CRITICAL_KINDS)]
-    specs = generate.scene_run_specs('test', {n: s.prelim_runs for n in names}, s.seed,
-                                     tag='preliminary')
-    stats = {n: {'runs': 0, 'frames': 0, 'collision_frames': 0} for n in names}
+    specs = generate.scene_run_specs('test', {n: s.pool_runs for n in names}, s.seed)
+    pool = {n: [] for n in names}
     results = generate.imap_runs(specs, pipeline.PLANNER_PATH, s.workers)
-    for meta, _ in _bar(bench, results, len(specs), 'preliminary runs'):
-        st = stats[meta['scene']]
-        st['runs'] += 1
-        st['frames'] += meta['frames']
-        st['collision_frames'] += meta['collision_frames']
-    t = [stats[n]['frames'] / stats[n]['runs'] for n in names]
-    c = [stats[n]['collision_frames'] / stats[n]['runs'] for n in names]
-    solution = balance_runs(t, c, s.min_runs, s.share_low, s.share_high, s.max_runs)
+    for meta, frames_ in _bar(bench, results, len(specs), 'critical test pool runs'):
+        pool[meta['scene']].append((meta, frames_))
+    solution = balance_runs([[m['frames'] for m, _ in pool[n]] for n in names],
+                            [[m['collision_frames'] for m, _ in pool[n]] for n in names],
+                            s.min_runs, s.share_low, s.share_high, s.max_runs)
     counts = dict(zip(names, solution.runs.tolist()))
-    summary = generate.write_runs_bag(
-        _bag_path(bench, 'test', 'critical'), generate.scene_run_specs('test', counts, s.seed),
-        pipeline.PLANNER_PATH, {'riskmonitor.split': 'test', 'riskmonitor.set': 'critical',
-                                'riskmonitor.seed': str(s.seed),
-                                'riskmonitor.balance': json.dumps(counts)},
-        s.workers, overwrite=True, progress=bench.progress, desc='test_critical (balanced)')
-    return {'preliminary': stats, 'balance': solution.to_dict(names),
+    chosen = [run for n in names for run in pool[n][:counts[n]]]
+    summary = generate.write_runs(
+        _bag_path(bench, 'test', 'critical'), chosen, pipeline.PLANNER_PATH,
+        {'riskmonitor.split': 'test', 'riskmonitor.set': 'critical',
+         'riskmonitor.seed': str(s.seed), 'riskmonitor.balance': json.dumps(counts)},
+        overwrite=True, progress=False)
+    pool_stats = {n: {'runs': len(pool[n]), 'frames': sum(m['frames'] for m, _ in pool[n]),
+                      'collision_frames': sum(m['collision_frames'] for m, _ in pool[n])}
+                  for n in names}
+    return {'pool': pool_stats, 'balance': solution.to_dict(names),
             'bag': _bag_summary(summary)}
 
 

@@ -142,25 +142,35 @@ def generate_bag(path, split, set_name, n_runs, planner_path, seed=0, workers=2,
 def write_runs_bag(path, specs, planner_path, custom_data=None, workers=2, overwrite=False,
                    progress=True, perception=None, controller=None, desc='runs'):
     """Write a token bag of the closed-loop runs `specs` (no brake); return a summary dict."""
+    results = imap_runs(specs, planner_path, workers, perception, controller)
+    return write_runs(path, results, planner_path, custom_data, overwrite, progress,
+                      perception, controller, len(specs), desc)
+
+
+def write_runs(path, results, planner_path, custom_data=None, overwrite=False, progress=True,
+               perception=None, controller=None, total=None, desc='runs'):
+    """Write (run metadata, frame tensors) pairs of imap_runs, in order, as a token bag.
+
+    The planner, perception and controller describe how the runs were made (custom_data).
+    Returns a summary dict.
+    """
     model, info = load_planner(planner_path)
     perception, controller = perception or PerceptionConfig(), controller or ControllerConfig()
     planner_config = {'name': PLANNER_NAME, 'weights_sha256': info['weights_sha256'],
                       'model': model.cfg.to_dict(), 'perception': perception.to_dict(),
                       'controller': controller.to_dict()}
-    runs, stamp, frames_total = [], START_NS, 0
+    runs, stamp = [], START_NS
     start = time.perf_counter()
     writer = bag.BagWriter(path, overwrite=overwrite)
     try:
-        results = imap_runs(specs, planner_path, workers, perception, controller)
-        for meta, frames in tqdm(results, total=len(specs), desc=desc, unit='run',
+        for meta, frames in tqdm(results, total=total, desc=desc, unit='run',
                                  disable=not progress):
-            meta['start_ns'] = stamp
+            meta = dict(meta, start_ns=stamp)
             for tensors in frames:
                 writer.write_frame(stamp, tensors)
                 stamp += int(model.cfg.step_s * 1e9)
             meta['end_ns'] = stamp - int(model.cfg.step_s * 1e9)
             stamp += RUN_GAP_NS
-            frames_total += len(frames)
             runs.append(meta)
         writer.custom_data.update({
             dataset.META_PLANNER: PLANNER_NAME, dataset.META_D: str(model.cfg.d),
