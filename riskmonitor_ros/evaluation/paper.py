@@ -42,7 +42,9 @@ class BenchSettings:
     """Sizes of every stage; `full()` is the documented run, `quick()` the CI one."""
 
     scale: float = 1.0  # times pipeline.DATASET_RUNS
-    pool_runs: int = 100  # runs per critical test scene to balance from (the paper's 100)
+    # Runs per critical test scene to balance from (the paper ran 100 before its ILP): the
+    # high-share scenes need about 160 each to outweigh 45 runs of the low-share side scenes.
+    pool_runs: int = 200
     min_runs: int = 45  # balanced set: runs per scene at least (the paper's 45)
     max_runs: int = 1200  # balanced set: runs in all at most (the paper's 1200)
     share_low: float = 0.46
