@@ -43,7 +43,7 @@ setup(
         # the benchmark world (riskmonitor_ros.sim)
         'highway-env==1.12.1',
         'gymnasium==1.4.0',
-        # the paper's evaluation: the test-set balancing is an integer program (scipy.optimize.milp)
+        # the paper's evaluation: the test-set balancing is an integer program (scipy's milp)
         'scipy>=1.9',
     ],
     extras_require={
