@@ -5,17 +5,22 @@ out as rosbag2's MCAP storage plugin writes them: profile 'ros2', 'ros2msg' sche
 full definition text, 'cdr' channels with offered_qos_profiles and topic_type_hash metadata and
 a 'rosbag2' metadata record holding the serialized bag metadata. Reading validates chunk CRCs;
 a file without summary (a killed writer) is read linearly, in file order. No ROS import.
+
+All reading goes through the mcap and mcap_ros2 packages: this module holds no MCAP or CDR
+parser of its own. Frames (iter_frames) are what training, evaluation and scoring read.
 """
 from dataclasses import dataclass, field
 import functools
+from operator import attrgetter
 import os
 from pathlib import Path
 import re
 import sys
 
+from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.stream_reader import breakup_chunk, StreamReader
 from mcap.writer import CompressionType, Writer
 from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
@@ -431,14 +436,44 @@ def _iter_linear(stream, topics):
                 yield schemas.get(channel.schema_id), channel, record
 
 
+def _iter_indexed(stream, reader, summary, topics):
+    """Yield (schema, channel, message) of a file with chunk indexes in log-time order.
+
+    mcap's iter_messages orders messages through a heap of Python objects, about 30 us a frame
+    of three token messages (benchmarks/bench_score.py --read-split). Chunks that follow each
+    other in time in file order, as every recorder writes them, are read one by one with mcap's
+    chunk API instead and sorted by log time inside each (a stable sort): the same order, log
+    time first, then file position. Other files go through iter_messages.
+    """
+    chunks = sorted(summary.chunk_indexes, key=attrgetter('chunk_start_offset'))
+    if any(b.message_start_time < a.message_end_time for a, b in zip(chunks, chunks[1:])):
+        yield from reader.iter_messages(topics=topics, log_time_order=True)
+        return
+    # channel id -> wanted; a message of a channel the summary lacks is a KeyError, as in mcap
+    keep = {cid: topics is None or channel.topic in topics
+            for cid, channel in summary.channels.items()}
+    for index in chunks:
+        if index.message_index_offsets and not any(map(keep.__getitem__,
+                                                       index.message_index_offsets)):
+            continue  # the chunk's message indexes say it holds none of the topics
+        stream.seek(index.chunk_start_offset + 1 + 8)  # past the opcode and record length
+        records = breakup_chunk(Chunk.read(ReadDataStream(stream)), validate_crc=True)
+        messages = [r for r in records if isinstance(r, Message) and keep[r.channel_id]]
+        messages.sort(key=attrgetter('log_time'))
+        for message in messages:
+            channel = summary.channels[message.channel_id]
+            yield summary.schemas.get(channel.schema_id), channel, message
+
+
 def _iter_file(path, topics, allow_truncated, report):
     with open(path, 'rb') as stream:
         complete = _has_footer(stream, path)
         try:
             if complete:
                 reader = make_reader(stream, validate_crcs=True)
-                if reader.get_summary() is not None and reader.get_summary().chunk_indexes:
-                    yield from reader.iter_messages(topics=topics, log_time_order=True)
+                summary = reader.get_summary()
+                if summary is not None and summary.chunk_indexes:
+                    yield from _iter_indexed(stream, reader, summary, topics)
                     return
             size = stream.seek(0, os.SEEK_END)
             stream.seek(0)
@@ -517,7 +552,7 @@ def group_frames(path, messages, topics, require, report):
     """Yield a Frame per header stamp from (mcap path, topic, Image message) tuples.
 
     A frame is emitted as soon as all `require` topics of its stamp have arrived; frames still
-    incomplete at the end are counted in the report. Shared by iter_frames and frame_reader.
+    incomplete at the end are counted in the report.
     """
     topics = [topics] if isinstance(topics, str) else list(topics)
     require = set(topics if require is None else require)

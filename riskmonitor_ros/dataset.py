@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from riskmonitor_ros import bag, frame_reader, tokens
+from riskmonitor_ros import bag, tokens
 from riskmonitor_ros.brake import SEQUENCE_GAP_S
 
 # custom_data keys a token bag uses to describe the planner that produced it.
@@ -148,8 +148,7 @@ def load_dataset(bag_paths, d=None, n_modes=None, sequence_gap_s=SEQUENCE_GAP_S,
         d, n_modes = bag_geometry(info, path, d, n_modes)
         report = bag.ReadReport()
         bag_stamps = []
-        for frame in frame_reader.iter_frames(path, report=report,
-                                              allow_truncated=allow_truncated):
+        for frame in bag.iter_frames(path, report=report, allow_truncated=allow_truncated):
             d = d if d is not None else frame.tensors[bag.PLAN_TOKEN_TOPIC].shape[-1]
             plan, motion, loss = check_frame(path, frame, d, n_modes)
             plans.append(plan)

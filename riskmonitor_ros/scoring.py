@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from riskmonitor_ros import bag, brake, dataset, frame_reader, metrics, training
+from riskmonitor_ros import bag, brake, dataset, metrics, training
 from riskmonitor_ros.model import predict_risk
 from riskmonitor_ros.brake import SEQUENCE_GAP_S
 
@@ -66,24 +66,57 @@ class _Batch:
 
 
 class _Padder:
-    """Pad frames into two float32 buffers used in turn: one is filled while one is scored."""
+    """Pad frames into a batch buffer as they are read, while their tokens are still in cache.
 
-    def __init__(self):
+    Copying each frame at once instead of stacking a batch of 64 frames read before (20 MB at
+    N_a 50, out of cache by then) saves about 50 us of CPU a frame. Rows hold `capacity` agents,
+    the most of any frame so far; a batch whose frames all have fewer is compacted at the end.
+    Two float32 buffers are used in turn: one is filled while the other is scored.
+    """
+
+    def __init__(self, batch_size):
+        self._batch_size = batch_size
         self._buffers = [np.zeros(0, np.float32), np.zeros(0, np.float32)]
         self._turn = 0
+        self._capacity = 0
+        self._rows = None  # (batch_size, capacity, N_m, d) view of the buffer being filled
+        self._count = self._a_max = 0
 
-    def pad(self, motions):
-        """Return the (B, A, N_m, d) padded stack of (N_a, N_m, d) arrays; zeros pad."""
-        n_modes, d = motions[0].shape[1:]
-        a_max = max(m.shape[0] for m in motions)
-        size = len(motions) * a_max * n_modes * d
-        self._turn ^= 1
+    def _layout(self, capacity, mode_shape):
+        """Make the buffer being filled hold rows of `capacity` agents, keeping filled rows."""
+        size = self._batch_size * capacity * int(np.prod(mode_shape))
+        filled = self._rows[:self._count].copy() if self._count else None
         if self._buffers[self._turn].size < size:
             self._buffers[self._turn] = np.zeros(size, np.float32)
-        out = self._buffers[self._turn][:size].reshape(len(motions), a_max, n_modes, d)
-        for row, motion in zip(out, motions):
-            row[:motion.shape[0]] = motion
-            row[motion.shape[0]:] = 0.0
+        rows = self._buffers[self._turn][:size].reshape(self._batch_size, capacity, *mode_shape)
+        if filled is not None:  # rows already filled move to the wider layout
+            rows[:self._count, :self._capacity] = filled
+            rows[:self._count, self._capacity:] = 0.0
+        self._rows, self._capacity = rows, capacity
+
+    def add(self, motion):
+        """Copy one frame's (N_a, N_m, d) motion tokens into the next row; zeros pad."""
+        n_agents = motion.shape[0]
+        if self._rows is None or n_agents > self._capacity:
+            self._layout(max(n_agents, self._capacity), motion.shape[1:])
+        row = self._rows[self._count]
+        row[:n_agents] = motion
+        row[n_agents:] = 0.0
+        self._count += 1
+        self._a_max = max(self._a_max, n_agents)
+
+    def take(self):
+        """Return the (B, A, N_m, d) batch of the rows added, A their most agents; start anew."""
+        count, a_max, rows = self._count, self._a_max, self._rows
+        out = rows[:count]
+        if a_max < self._capacity:  # compact: each row moves towards the buffer's start
+            out = rows.reshape(-1)[:count * rows[0, :a_max].size].reshape(
+                count, a_max, *rows.shape[2:])
+            for i in range(1, count):
+                out[i] = rows[i, :a_max]  # numpy copies overlapping memory correctly
+        self._turn ^= 1
+        self._count = self._a_max = 0
+        self._layout(self._capacity, rows.shape[2:])
         return out
 
 
@@ -97,17 +130,20 @@ def read_batches(path, d, n_modes, batch_size, allow_truncated=False, report=Non
     d, n_modes = dataset.bag_geometry(info, path, d, n_modes)
     labelled = bag.COLLISION_LOSS_TOPIC in info.topics
     topics = bag.TOKEN_TOPICS if labelled else (bag.PLAN_TOKEN_TOPIC, bag.MOTION_TOKENS_TOPIC)
-    frames = frame_reader.iter_frames(path, topics, allow_truncated=allow_truncated,
-                                      report=report)
-    padder = _Padder()
+    frames = bag.iter_frames(path, topics, allow_truncated=allow_truncated, report=report)
+    padder = _Padder(batch_size)
     while True:
-        batch = [dataset.check_frame(path, f, d, n_modes) + (f.stamp_ns,)
-                 for f in itertools.islice(frames, batch_size)]
-        if not batch:
+        plans, n_agents, losses, stamps = [], [], [], []
+        for frame in itertools.islice(frames, batch_size):
+            plan, motion, loss = dataset.check_frame(path, frame, d, n_modes)
+            padder.add(motion)
+            plans.append(plan)
+            n_agents.append(motion.shape[0])
+            losses.append(loss)
+            stamps.append(frame.stamp_ns)
+        if not plans:
             return
-        plans, motions, losses, stamps = zip(*batch)
-        yield _Batch(np.stack(plans), padder.pad(motions),
-                     np.array([m.shape[0] for m in motions], np.int64),
+        yield _Batch(np.stack(plans), padder.take(), np.array(n_agents, np.int64),
                      np.asarray(losses, np.float32), np.asarray(stamps, np.int64))
 
 
@@ -131,13 +167,12 @@ def brake_decisions(risk, stamp_ns, sequence, settings):
 
 
 def _predict(model, batch, precision, device):
-    """Return (risk (B,), member risks (E, B)) of a padded batch."""
+    """Return (risk (B,), member risks (E, B)) of a padded batch, inside the caller's autocast."""
     dtype = torch.bfloat16 if precision == 'bf16' else torch.float32
     plan = torch.from_numpy(batch.plan_token).to(device)
     motion = torch.from_numpy(batch.motion_tokens).to(device, dtype)  # bf16: converted once
     mask = torch.from_numpy(np.arange(motion.shape[1]) < batch.n_agents[:, None]).to(device)
-    with training.autocast(precision, device):
-        risk, members = predict_risk(model, plan, motion, mask)
+    risk, members = predict_risk(model, plan, motion, mask)
     return risk.cpu().numpy(), members.cpu().numpy()
 
 
@@ -151,11 +186,15 @@ def score_bag(model, path, settings, batch_size=64, precision='fp32', device='cp
     parts = []
     batches = read_batches(path, model.cfg.d, model.cfg.n_modes, batch_size, allow_truncated,
                            report)
-    for batch in _prefetch(batches):
-        risk, members = _predict(model, batch, precision, device)
-        parts.append((batch.stamp_ns, batch.n_agents, batch.collision_loss, risk, members))
-        if progress is not None:
-            progress.update(len(risk))
+    # One autocast context for the whole bag: its cache keeps the bf16 copies of the weights
+    # over the batches instead of converting them for every batch (5 to 10 % of the model's
+    # time at N_a 50); the arithmetic is the same.
+    with training.autocast(precision, device):
+        for batch in _prefetch(batches):
+            risk, members = _predict(model, batch, precision, device)
+            parts.append((batch.stamp_ns, batch.n_agents, batch.collision_loss, risk, members))
+            if progress is not None:
+                progress.update(len(risk))
     if not parts:
         raise bag.BagError(f'{path}: no complete token frames (plan token and motion tokens '
                            'with one stamp)')

@@ -141,6 +141,72 @@ def test_mcap_reads_independently(bag_dir, frames):
         assert seen == len(expected)
 
 
+def _layouts(tmp_path):
+    """Return {name: (bag dir, chunks overlap in time)} of the layouts a reader meets."""
+    frames = _frames(agents=[1, 0, 3, 2, 5, 0, 4, 1, 2, 3] * 4)
+    layouts = {}
+    path = _write(tmp_path / 'many_chunks', frames, chunk_size=4096)  # a frame per few chunks
+    layouts['many_chunks'] = path, False
+    path = tmp_path / 'shuffled'
+    with BagWriter(path, custom_data=CUSTOM) as writer:  # one chunk, out of log-time order
+        for i, (stamp, tensors) in reversed(list(enumerate(frames))):
+            for topic, array in tensors.items():
+                if not (i == 3 and topic == COLLISION_LOSS_TOPIC):
+                    writer.write_array(topic, array, stamp)
+    layouts['shuffled'] = path, False
+    path = tmp_path / 'overlapping'
+    with BagWriter(path, custom_data=CUSTOM, chunk_size=4096) as writer:
+        for stamp, tensors in reversed(frames):  # later chunks hold earlier times
+            writer.write_frame(stamp, tensors)
+    layouts['overlapping'] = path, True
+    return layouts
+
+
+def _chunks_overlap(mcap_path):
+    with open(mcap_path, 'rb') as stream:
+        chunks = sorted(make_reader(stream).get_summary().chunk_indexes,
+                        key=lambda c: c.chunk_start_offset)
+    return any(b.message_start_time < a.message_end_time for a, b in zip(chunks, chunks[1:]))
+
+
+def _plain_messages(mcap_path, topics):
+    """Yield (channel, message, decoded) through mcap's own log-time merge, one by one."""
+    with open(mcap_path, 'rb') as stream:
+        reader = make_reader(stream, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
+            yield channel, message, decoded
+
+
+def test_indexed_reading_keeps_mcaps_log_time_order(tmp_path):
+    for name, (path, overlap) in _layouts(tmp_path).items():
+        mcap_path = path / f'{name}_0.mcap'
+        assert _chunks_overlap(mcap_path) == overlap  # both of bag.py's paths are exercised
+        for topics in (None, [MOTION_TOKENS_TOPIC, PLAN_TOKEN_TOPIC]):
+            got = [(m.topic, m.log_time_ns, m.data) for m in bag.iter_raw(path, topics)]
+            plain = _plain_messages(mcap_path, topics)
+            assert got == [(c.topic, m.log_time, m.data) for c, m, _ in plain], name
+
+
+def test_frames_equal_a_plain_per_message_decode(tmp_path):
+    for name, (path, _) in _layouts(tmp_path).items():
+        for require in (None, {PLAN_TOKEN_TOPIC, MOTION_TOKENS_TOPIC}):
+            report, plain_report = bag.ReadReport(), bag.ReadReport()
+            got = list(bag.iter_frames(path, require=require, report=report))
+            messages = ((path, c.topic, msg) for c, _, msg in _plain_messages(
+                path / f'{name}_0.mcap', bag.TOKEN_TOPICS))
+            plain = list(bag.group_frames(path, messages, bag.TOKEN_TOPICS, require,
+                                          plain_report))
+            assert [f.stamp_ns for f in got] == [f.stamp_ns for f in plain] and got, name
+            for a, b in zip(got, plain):
+                assert a.tensors.keys() == b.tensors.keys()
+                for topic in a.tensors:
+                    assert a.tensors[topic].dtype == np.float32
+                    np.testing.assert_array_equal(a.tensors[topic], b.tensors[topic])
+            plain_report.messages = report.messages  # group_frames does not count messages
+            assert report == plain_report
+            assert report.incomplete_frames == (name == 'shuffled' and require is None)
+
+
 def test_rosbags_reads_bag_directory(bag_dir, frames):
     pytest.importorskip('rosbags')
     from rosbags.rosbag2 import Reader
@@ -310,8 +376,11 @@ def test_token_contract_violation_in_bag_names_file_topic_and_stamp(tmp_path):
     image['encoding'] = 'rgb8'
     with BagWriter(path) as writer:
         writer.write_message(PLAN_TOKEN_TOPIC, IMAGE_TYPE, image, T0)
+        writer.write_message('/riskmonitor/risk', 'std_msgs/msg/Float32', {'data': 0.5}, T0)
     with pytest.raises(BagError, match=rf'bad_0\.mcap.*{PLAN_TOKEN_TOPIC}.*{T0}.*rgb8'):
         list(bag.iter_frames(path, topics=[PLAN_TOKEN_TOPIC]))
+    with pytest.raises(BagError, match=r'bad_0\.mcap.*/riskmonitor/risk is std_msgs'):
+        list(bag.iter_frames(path, topics=['/riskmonitor/risk']))
     with BagWriter(tmp_path / 'nan') as writer:
         with pytest.raises(tokens.TokenContractError, match=f'{PLAN_TOKEN_TOPIC}.*{T0}'):
             writer.write_array(PLAN_TOKEN_TOPIC, [1.0, np.nan], T0)

@@ -7,7 +7,7 @@ from PIL import Image
 import pytest
 import torch
 
-from riskmonitor_ros import bag, brake, dataset, metrics, synthetic
+from riskmonitor_ros import bag, brake, dataset, metrics, scoring, synthetic
 from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint
 from riskmonitor_ros.cli.main import main
 from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
@@ -172,3 +172,30 @@ def test_bad_input_is_one_line_naming_the_file(files, tmp_path, capsys):
     assert main(['score', ckpt, str(d16), '--out', str(tmp_path / 'o'), '--quiet']) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'd16' in err[0], err
+
+
+def test_batches_are_the_frames_zero_padded(tmp_path):
+    rng = np.random.default_rng(3)
+    agents = [2, 0, 5, 1, 1, 0, 3, 7, 2, 2, 0, 4, 6, 1]  # capacity grows; batches compact
+    path = tmp_path / 'agents'
+    with bag.BagWriter(path, custom_data={dataset.META_N_MODES: '6'}) as writer:
+        for i, n in enumerate(agents):
+            writer.write_frame(10**18 + i * 10**8, {
+                bag.PLAN_TOKEN_TOPIC: rng.standard_normal((1, D)).astype(np.float32),
+                bag.MOTION_TOKENS_TOPIC: rng.standard_normal((n * 6, D)).astype(np.float32)})
+    frames = list(bag.iter_frames(path, topics=bag.TOKEN_TOPICS[:2]))
+    for batch_size in (1, 3, 4, 64):
+        start = 0
+        for batch in scoring.read_batches(path, D, 6, batch_size):
+            chunk = frames[start:start + batch_size]
+            motions = [f.tensors[bag.MOTION_TOKENS_TOPIC].reshape(-1, 6, D) for f in chunk]
+            expected = np.zeros((len(chunk), max(len(m) for m in motions), 6, D), np.float32)
+            for row, motion in zip(expected, motions):
+                row[:len(motion)] = motion
+            np.testing.assert_array_equal(batch.motion_tokens, expected)
+            assert batch.motion_tokens.flags.c_contiguous
+            np.testing.assert_array_equal(batch.n_agents, [len(m) for m in motions])
+            np.testing.assert_array_equal(batch.plan_token, np.concatenate(
+                [f.tensors[bag.PLAN_TOKEN_TOPIC] for f in chunk]))
+            start += len(chunk)
+        assert start == len(frames)

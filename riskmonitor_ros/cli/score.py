@@ -13,7 +13,8 @@ from tqdm import tqdm
 from riskmonitor_ros import bag, checkpoint, plots, scoring, training
 from riskmonitor_ros.brake import BrakeSettings
 from riskmonitor_ros.cli import args as argtypes
-from riskmonitor_ros.cli.common import add_truncated_argument, warn_read_report
+from riskmonitor_ros.cli.common import (add_truncated_argument, keep_freed_memory,
+                                        warn_read_report)
 
 HELP = ('Score token bags offline: per-frame risk and brake decisions (CSV), a summary with '
         'metrics where the bags have labels, and plots.')
@@ -129,6 +130,7 @@ def main(args):
         return 1
     # One core reads and decompresses the bag while the others run the model.
     torch.set_num_threads(args.threads or max(1, (os.cpu_count() or 2) - 1))
+    keep_freed_memory()
     precision = training.resolve_precision(args.precision, args.device)
     total = sum(bag.read_info(p, True).message_counts.get(bag.PLAN_TOKEN_TOPIC, 0)
                 for p in args.bags)
