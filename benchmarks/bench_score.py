@@ -1,33 +1,45 @@
 """Throughput of `riskmonitor score` at N_a = 50, d = 256, N_m = 6, a 4-member ensemble, CPU.
 
 Writes a token bag of random float32 tokens (like a planner's activations, which zstd hardly
-compresses) to a temporary directory, then times, per precision:
+compresses) to a temporary directory, then times in one run, side by side:
 
-- score: the whole verb in-process (bag reading and decompression, validation, padding, the
-  model, the brake policy, CSV and summary; no plots), the figure of the issue;
+- read: the bag reading alone as score's reader thread does it (bag.iter_frames: decompression,
+  CRC checks, mcap record parsing, mcap_ros2 CDR decoding; then validation and padding);
+- per precision, score: the whole verb in-process (reading on a worker thread, the model, the
+  brake policy, CSV and summary; no plots), the figure of the issue;
 - model: the forward passes alone on the same padded batches.
 
     python benchmarks/bench_score.py                 # 3,000 frames, bf16 and fp32
     python benchmarks/bench_score.py --frames 6000 --precision bf16
+    python benchmarks/bench_score.py --read-split    # also where the reading time goes
     python benchmarks/bench_score.py --tokens quantized   # the synthetic generator's levels
 
-Other jobs on the machine lower the figures; the load average and the CPU seconds the process
-used are printed beside them.
+Other jobs on the machine lower the figures; the load average and the CPU milliseconds per frame
+are printed beside them (CPU time is less sensitive to the load than wall time).
 """
 import argparse
 import contextlib
 import io
+import itertools
 import os
 from pathlib import Path
 import resource
 import tempfile
 import time
+import zlib
 
+from mcap.data_stream import ReadDataStream
+from mcap.reader import make_reader
+from mcap.records import Chunk, Message
+from mcap.stream_reader import breakup_chunk
+from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import torch
+import zstandard
 
-from riskmonitor_ros import bag, dataset, scoring, training
+from riskmonitor_ros import bag, dataset, scoring, tokens, training
 from riskmonitor_ros.checkpoint import save_checkpoint
+from riskmonitor_ros.cli.common import keep_freed_memory
 from riskmonitor_ros.cli.main import main as cli_main
 from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
 
@@ -76,9 +88,10 @@ def time_verb(ckpt, bag_path, out, precision, batch_size, threads):
 def time_model(model, bag_path, precision, batch_size, threads):
     """Return frames/s of the forward passes alone, on batches padded beforehand."""
     torch.set_num_threads(threads)
-    batches = list(scoring.read_batches(bag_path, D, N_MODES, batch_size))
+    # read_batches refills a batch's buffer two batches later: copy each batch as it comes
     batches = [(torch.from_numpy(b.plan_token), torch.from_numpy(b.motion_tokens.copy()),
-                torch.ones(b.motion_tokens.shape[:2], dtype=torch.bool)) for b in batches]
+                torch.ones(b.motion_tokens.shape[:2], dtype=torch.bool))
+               for b in scoring.read_batches(bag_path, D, N_MODES, batch_size)]
     dtype = torch.bfloat16 if precision == 'bf16' else torch.float32
     with training.autocast(precision, 'cpu'):
         predict_risk(model, *batches[0])  # warm-up
@@ -88,8 +101,76 @@ def time_model(model, bag_path, precision, batch_size, threads):
     return sum(len(b[0]) for b in batches) / (time.perf_counter() - start)
 
 
+def time_read(bag_path, batch_size):
+    """Return (frames/s, CPU s per frame) of reading, validating and padding alone."""
+    frames, start, cpu = 0, time.perf_counter(), _cpu_s()
+    for batch in scoring.read_batches(bag_path, D, N_MODES, batch_size):
+        frames += len(batch.stamp_ns)
+    return frames / (time.perf_counter() - start), (_cpu_s() - cpu) / frames
+
+
+def _chunks(stream, summary):
+    """Yield the Chunk records of an indexed MCAP file in file order, as bag.py reads them."""
+    for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        stream.seek(index.chunk_start_offset + 1 + 8)
+        yield Chunk.read(ReadDataStream(stream))
+
+
+def read_split(bag_path, batch_size, repeats=3):
+    """Return [(stage, CPU s per frame)] of reading a token bag, each stage adding one step.
+
+    The stages run in turn `repeats` times, so that other jobs' load falls on all alike; the
+    least CPU time of each is returned.
+    """
+    mcap_path = bag.read_info(bag_path).mcap_paths[0]
+    stream = open(mcap_path, 'rb')
+    summary = make_reader(stream).get_summary()
+    frames = bag.read_info(bag_path).message_counts[bag.PLAN_TOKEN_TOPIC]
+
+    def messages():  # the bag holds the token topics only
+        for chunk in _chunks(stream, summary):
+            found = [r for r in breakup_chunk(chunk, validate_crc=True) if isinstance(r, Message)]
+            found.sort(key=lambda m: m.log_time)
+            yield from found
+
+    def decoded():
+        factory = DecoderFactory()
+        decoders = {cid: factory.decoder_for(c.message_encoding, summary.schemas[c.schema_id])
+                    for cid, c in summary.channels.items()}
+        for message in messages():
+            yield decoders[message.channel_id](message.data)
+
+    def heap():
+        stream.seek(0)
+        reader = make_reader(stream, validate_crcs=True)
+        return reader.iter_messages(topics=list(bag.TOKEN_TOPICS), log_time_order=True)
+
+    stages = [
+        ('file read of the chunk records', lambda: _chunks(stream, summary)),
+        ('+ zstd decompression', lambda: (zstandard.decompress(c.data, c.uncompressed_size)
+                                          for c in _chunks(stream, summary))),
+        ('+ chunk CRC32', lambda: (zlib.crc32(zstandard.decompress(c.data, c.uncompressed_size))
+                                   for c in _chunks(stream, summary))),
+        ("+ mcap record parsing (breakup_chunk, bag.py's order)", messages),
+        ("  (mcap's iter_messages, log-time heap, instead)", heap),
+        ('+ mcap_ros2 CDR decoding', decoded),
+        ('+ arrays (tokens.image_to_array)', lambda: map(tokens.image_to_array, decoded())),
+        ('bag.iter_frames (frames by stamp)', lambda: bag.iter_frames(bag_path)),
+        ('scoring.read_batches (+ validation, padding)',
+         lambda: scoring.read_batches(bag_path, D, N_MODES, batch_size)),
+    ]
+    least = {}
+    with stream:
+        for _, (stage, items) in itertools.product(range(repeats), stages):
+            cpu = _cpu_s()
+            for _ in items():
+                pass
+            least[stage] = min(least.get(stage, np.inf), (_cpu_s() - cpu) / frames)
+    return list(least.items())
+
+
 def main():
-    """Run the benchmark and print one line per precision."""
+    """Run the benchmark and print the reading line and one line per precision."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--frames', type=int, default=3000)
     parser.add_argument('--precision', nargs='+', default=['bf16', 'fp32'],
@@ -99,8 +180,11 @@ def main():
                         help='random float32 (like real activations) or 1/16 levels')
     parser.add_argument('--threads', type=int, default=0,
                         help="torch threads; 0 = the verb's default")
+    parser.add_argument('--read-split', action='store_true',
+                        help='also print the CPU time of each reading stage')
     args = parser.parse_args()
     torch.manual_seed(0)
+    tuned = keep_freed_memory()  # as the verb does, so that all figures share the allocator
     model = build_model(ModelConfig(d=D, n_modes=N_MODES, n_members=4)).eval()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -111,7 +195,16 @@ def main():
         print(f'bag: {args.frames} frames of {args.tokens} tokens, N_a {N_AGENTS}, N_m {N_MODES}, '
               f'd {D}, {size_mb:.0f} MB (written in {time.perf_counter() - started:.0f} s); '
               f'{os.cpu_count()} CPUs, bf16 native: '
-              f'{training.resolve_precision("auto", "cpu") == "bf16"}')
+              f'{training.resolve_precision("auto", "cpu") == "bf16"}, freed memory kept: {tuned}')
+        if args.read_split:
+            load = os.getloadavg()[0]
+            for stage, cpu_per_frame in read_split(tmp / 'tokens', args.batch_size):
+                print(f'  read split: {stage:<55} {1e6 * cpu_per_frame:5.0f} CPU us per frame')
+            print(f'  (least of 3 runs each; load average {load:.1f} before)')
+        load = os.getloadavg()[0]
+        read, cpu_per_frame = time_read(tmp / 'tokens', args.batch_size)
+        print(f'read: {read:7.0f} frames/s ({1e3 * cpu_per_frame:.2f} CPU ms per frame; bag '
+              f'reading, validation, padding, one thread; load average {load:.1f} before)')
         for precision in args.precision:
             load = os.getloadavg()[0]
             verb, cpu_per_frame = time_verb(tmp / 'rm.safetensors', tmp / 'tokens',

@@ -439,11 +439,12 @@ def _iter_linear(stream, topics):
 def _iter_indexed(stream, reader, summary, topics):
     """Yield (schema, channel, message) of a file with chunk indexes in log-time order.
 
-    mcap's iter_messages orders messages through a heap of Python objects, about 30 us a frame
-    of three token messages (benchmarks/bench_score.py --read-split). Chunks that follow each
-    other in time in file order, as every recorder writes them, are read one by one with mcap's
-    chunk API instead and sorted by log time inside each (a stable sort): the same order, log
-    time first, then file position. Other files go through iter_messages.
+    mcap's iter_messages orders messages through a heap of Python objects: 20 to 30 us of CPU
+    a frame of three token messages, 5 % of reading it (benchmarks/bench_score.py
+    --read-split). Chunks that follow each other in time in file order, as every recorder
+    writes them, are read one by one with mcap's chunk API instead and sorted by log time
+    inside each (a stable sort): the same order, log time first, then file position. Other
+    files go through iter_messages.
     """
     chunks = sorted(summary.chunk_indexes, key=attrgetter('chunk_start_offset'))
     if any(b.message_start_time < a.message_end_time for a, b in zip(chunks, chunks[1:])):
