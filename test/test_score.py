@@ -1,6 +1,7 @@
 """riskmonitor score against the model called directly, the brake policy and the metrics."""
 import csv
 import json
+import platform
 
 import numpy as np
 from PIL import Image
@@ -9,6 +10,7 @@ import torch
 
 from riskmonitor_ros import bag, brake, dataset, metrics, scoring, synthetic
 from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint
+from riskmonitor_ros.cli.common import keep_freed_memory
 from riskmonitor_ros.cli.main import main
 from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
 
@@ -199,3 +201,7 @@ def test_batches_are_the_frames_zero_padded(tmp_path):
                 [f.tensors[bag.PLAN_TOKEN_TOPIC] for f in chunk]))
             start += len(chunk)
         assert start == len(frames)
+
+
+def test_freed_memory_is_kept_with_glibc():
+    assert keep_freed_memory() == (platform.libc_ver()[0] == 'glibc')
