@@ -46,7 +46,7 @@ from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
 D, N_MODES, N_AGENTS = 256, 6, 50
 
 
-def write_bag(path, frames, quantized=False, seed=0):
+def write_bag(path, frames, quantized=False, seed=0, compression='zstd'):
     """Write `frames` frames of 50 agents' random tokens, 10 Hz, labels at 10 %.
 
     quantized rounds the tokens to the 1/16 levels of riskmonitor_ros.synthetic, which zstd
@@ -60,7 +60,7 @@ def write_bag(path, frames, quantized=False, seed=0):
 
     custom = {dataset.META_D: str(D), dataset.META_N_MODES: str(N_MODES),
               dataset.META_PLANNER: 'random-tokens'}
-    with bag.BagWriter(path, custom_data=custom) as writer:
+    with bag.BagWriter(path, custom_data=custom, compression=compression) as writer:
         for i in range(frames):
             writer.write_frame(1_700_000_000 * 10**9 + i * 100_000_000, {
                 bag.PLAN_TOKEN_TOPIC: tokens(1),
@@ -180,6 +180,9 @@ def main():
                         help='random float32 (like real activations) or 1/16 levels')
     parser.add_argument('--threads', type=int, default=0,
                         help="torch threads; 0 = the verb's default")
+    parser.add_argument('--compression', nargs='+', default=['zstd', 'lz4', 'none'],
+                        choices=sorted(bag.COMPRESSIONS),
+                        help='MCAP chunk compressions of the bag, side by side')
     parser.add_argument('--read-split', action='store_true',
                         help='also print the CPU time of each reading stage')
     args = parser.parse_args()
@@ -189,33 +192,40 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         save_checkpoint(tmp / 'rm.safetensors', model, 0.5)
-        started = time.perf_counter()
-        write_bag(tmp / 'tokens', args.frames, args.tokens == 'quantized')
-        size_mb = (tmp / 'tokens' / 'tokens_0.mcap').stat().st_size / 1e6
-        print(f'bag: {args.frames} frames of {args.tokens} tokens, N_a {N_AGENTS}, N_m {N_MODES}, '
-              f'd {D}, {size_mb:.0f} MB (written in {time.perf_counter() - started:.0f} s); '
-              f'{os.cpu_count()} CPUs, bf16 native: '
+        print(f'{args.frames} frames of {args.tokens} tokens, N_a {N_AGENTS}, N_m {N_MODES}, '
+              f'd {D}; {os.cpu_count()} CPUs, bf16 native: '
               f'{training.resolve_precision("auto", "cpu") == "bf16"}, freed memory kept: {tuned}')
-        if args.read_split:
+        for k, compression in enumerate(args.compression):
+            path = tmp / f'tokens_{compression}'
+            started = time.perf_counter()
+            write_bag(path, args.frames, args.tokens == 'quantized', compression=compression)
+            size_mb = sum(f.stat().st_size for f in path.glob('*.mcap')) / 1e6
+            print(f'[{compression}] bag {size_mb:.0f} MB (written in '
+                  f'{time.perf_counter() - started:.0f} s)')
+            if args.read_split:
+                load = os.getloadavg()[0]
+                for stage, cpu_per_frame in read_split(path, args.batch_size):
+                    print(f'  read split: {stage:<55} {1e6 * cpu_per_frame:5.0f} CPU us per '
+                          'frame')
+                print(f'  (least of 3 runs each; load average {load:.1f} before)')
             load = os.getloadavg()[0]
-            for stage, cpu_per_frame in read_split(tmp / 'tokens', args.batch_size):
-                print(f'  read split: {stage:<55} {1e6 * cpu_per_frame:5.0f} CPU us per frame')
-            print(f'  (least of 3 runs each; load average {load:.1f} before)')
-        load = os.getloadavg()[0]
-        read, cpu_per_frame = time_read(tmp / 'tokens', args.batch_size)
-        print(f'read: {read:7.0f} frames/s ({1e3 * cpu_per_frame:.2f} CPU ms per frame; bag '
-              f'reading, validation, padding, one thread; load average {load:.1f} before)')
-        for precision in args.precision:
-            load = os.getloadavg()[0]
-            verb, cpu_per_frame = time_verb(tmp / 'rm.safetensors', tmp / 'tokens',
-                                            tmp / f'out_{precision}', precision,
-                                            args.batch_size, args.threads)
-            model_only = time_model(model, tmp / 'tokens', precision, args.batch_size,
-                                    torch.get_num_threads())
-            print(f'{precision}: score {verb:7.0f} frames/s ({1e3 * cpu_per_frame:.2f} CPU ms '
-                  f'per frame)   model only {model_only:7.0f} frames/s   (batch '
-                  f'{args.batch_size}, {torch.get_num_threads()} torch threads, load average '
+            read, cpu_per_frame = time_read(path, args.batch_size)
+            print(f'[{compression}] read: {read:7.0f} frames/s ({1e3 * cpu_per_frame:.2f} CPU ms '
+                  'per frame; bag reading, validation, padding, one thread; load average '
                   f'{load:.1f} before)')
+            for precision in args.precision:
+                load = os.getloadavg()[0]
+                verb, cpu_per_frame = time_verb(tmp / 'rm.safetensors', path,
+                                                tmp / f'out_{compression}_{precision}',
+                                                precision, args.batch_size, args.threads)
+                line = (f'[{compression}] {precision}: score {verb:7.0f} frames/s '
+                        f'({1e3 * cpu_per_frame:.2f} CPU ms per frame)')
+                if k == 0:  # the model does not depend on the bag's compression
+                    model_only = time_model(model, path, precision, args.batch_size,
+                                            torch.get_num_threads())
+                    line += f'   model only {model_only:7.0f} frames/s'
+                print(f'{line}   (batch {args.batch_size}, {torch.get_num_threads()} torch '
+                      f'threads, load average {load:.1f} before)')
 
 
 if __name__ == '__main__':

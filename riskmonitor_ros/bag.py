@@ -124,11 +124,21 @@ class _Topic:
     count: int = 0
 
 
+# MCAP chunk compressions. zstd makes the smallest files; planner activations are float noise
+# to a compressor (zstd saves a few per cent on them) and its decompression is half the cost
+# of reading such a bag, so lz4 or none read faster at nearly the same size.
+COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
+                'none': CompressionType.NONE}
+
+
 class BagWriter:
     """Write a token bag directory; use as a context manager or call close()."""
 
     def __init__(self, path, custom_data: dict[str, str] | None = None, overwrite: bool = False,
-                 chunk_size: int = 1024 * 1024):
+                 chunk_size: int = 1024 * 1024, compression: str = 'zstd'):
+        if compression not in COMPRESSIONS:
+            raise ValueError(f'compression must be one of {sorted(COMPRESSIONS)}, got '
+                             f'{compression!r}')
         self.path = Path(path)
         self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         if self.path.exists():
@@ -143,7 +153,7 @@ class BagWriter:
         self.mcap_path = self.path / f'{self.path.name}_0.mcap'
         self._stream = open(self.mcap_path, 'wb')
         self._writer = Writer(self._stream, chunk_size=chunk_size,
-                              compression=CompressionType.ZSTD)
+                              compression=COMPRESSIONS[compression])
         self._writer.start(profile='ros2', library='riskmonitor_ros (mcap-python)')
         if self.custom_data:
             self._writer.add_metadata(EARLY_CUSTOM_DATA, dict(self.custom_data))

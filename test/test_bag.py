@@ -66,6 +66,18 @@ def test_frames_round_trip_exactly(bag_dir, frames):
     assert got[1].tensors[MOTION_TOKENS_TOPIC].shape == (0, D)
 
 
+@pytest.mark.parametrize('compression', ['lz4', 'none'])
+def test_every_chunk_compression_round_trips(tmp_path, frames, compression):
+    path = _write(tmp_path / compression, frames, compression=compression)
+    _assert_frames_equal(list(bag.iter_frames(path)), frames)
+    with open(path / f'{compression}_0.mcap', 'rb') as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    assert chunks and {c.compression for c in chunks} == {'' if compression == 'none'
+                                                          else compression}
+    with pytest.raises(ValueError, match='compression must be one of'):
+        BagWriter(tmp_path / 'bad', compression='gzip')
+
+
 def test_bag_layout_and_metadata_v9(bag_dir, frames):
     assert sorted(p.name for p in bag_dir.iterdir()) == ['metadata.yaml', 'tokens_0.mcap']
     meta = yaml.safe_load((bag_dir / 'metadata.yaml').read_text())['rosbag2_bagfile_information']

@@ -38,6 +38,9 @@ def add_arguments(parser):
     parser.add_argument('--chunk-size', type=argtypes.positive_int, default=256 * 1024,
                         metavar='BYTES', help='MCAP chunk size: a hard kill loses at most the '
                         'chunk being written')
+    parser.add_argument('--compression', choices=sorted(bag.COMPRESSIONS), default='zstd',
+                        help='MCAP chunk compression: zstd is smallest; lz4 and none read '
+                             'faster (planner tokens hardly compress)')
     parser.add_argument('--quiet', action='store_true', help='no progress display')
 
 
@@ -58,7 +61,7 @@ def main(args):
     if args.planner:
         custom[dataset.META_PLANNER] = args.planner
     writer = bag.BagWriter(args.out, custom_data=custom, overwrite=args.overwrite,
-                           chunk_size=args.chunk_size)
+                           chunk_size=args.chunk_size, compression=args.compression)
     stop = []
     # Our own handlers: SIGINT and SIGTERM end the recording and the bag is closed and indexed.
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
