@@ -5,17 +5,22 @@ out as rosbag2's MCAP storage plugin writes them: profile 'ros2', 'ros2msg' sche
 full definition text, 'cdr' channels with offered_qos_profiles and topic_type_hash metadata and
 a 'rosbag2' metadata record holding the serialized bag metadata. Reading validates chunk CRCs;
 a file without summary (a killed writer) is read linearly, in file order. No ROS import.
+
+All reading goes through the mcap and mcap_ros2 packages: this module holds no MCAP or CDR
+parser of its own. Frames (iter_frames) are what training, evaluation and scoring read.
 """
 from dataclasses import dataclass, field
 import functools
+from operator import attrgetter
 import os
 from pathlib import Path
 import re
 import sys
 
+from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.stream_reader import breakup_chunk, StreamReader
 from mcap.writer import CompressionType, Writer
 from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
@@ -119,11 +124,21 @@ class _Topic:
     count: int = 0
 
 
+# MCAP chunk compressions. zstd makes the smallest files; planner activations are float noise
+# to a compressor (zstd saves a few per cent on them) and its decompression is half the cost
+# of reading such a bag, so lz4 or none read faster at nearly the same size.
+COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
+                'none': CompressionType.NONE}
+
+
 class BagWriter:
     """Write a token bag directory; use as a context manager or call close()."""
 
     def __init__(self, path, custom_data: dict[str, str] | None = None, overwrite: bool = False,
-                 chunk_size: int = 1024 * 1024):
+                 chunk_size: int = 1024 * 1024, compression: str = 'zstd'):
+        if compression not in COMPRESSIONS:
+            raise ValueError(f'compression must be one of {sorted(COMPRESSIONS)}, got '
+                             f'{compression!r}')
         self.path = Path(path)
         self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         if self.path.exists():
@@ -138,7 +153,7 @@ class BagWriter:
         self.mcap_path = self.path / f'{self.path.name}_0.mcap'
         self._stream = open(self.mcap_path, 'wb')
         self._writer = Writer(self._stream, chunk_size=chunk_size,
-                              compression=CompressionType.ZSTD)
+                              compression=COMPRESSIONS[compression])
         self._writer.start(profile='ros2', library='riskmonitor_ros (mcap-python)')
         if self.custom_data:
             self._writer.add_metadata(EARLY_CUSTOM_DATA, dict(self.custom_data))
@@ -431,14 +446,45 @@ def _iter_linear(stream, topics):
                 yield schemas.get(channel.schema_id), channel, record
 
 
+def _iter_indexed(stream, reader, summary, topics):
+    """Yield (schema, channel, message) of a file with chunk indexes in log-time order.
+
+    mcap's iter_messages orders messages through a heap of Python objects: 20 to 30 us of CPU
+    a frame of three token messages, 5 % of reading it (benchmarks/bench_score.py
+    --read-split). Chunks that follow each other in time in file order, as every recorder
+    writes them, are read one by one with mcap's chunk API instead and sorted by log time
+    inside each (a stable sort): the same order, log time first, then file position. Other
+    files go through iter_messages.
+    """
+    chunks = sorted(summary.chunk_indexes, key=attrgetter('chunk_start_offset'))
+    if any(b.message_start_time < a.message_end_time for a, b in zip(chunks, chunks[1:])):
+        yield from reader.iter_messages(topics=topics, log_time_order=True)
+        return
+    # channel id -> wanted; a message of a channel the summary lacks is a KeyError, as in mcap
+    keep = {cid: topics is None or channel.topic in topics
+            for cid, channel in summary.channels.items()}
+    for index in chunks:
+        if index.message_index_offsets and not any(map(keep.__getitem__,
+                                                       index.message_index_offsets)):
+            continue  # the chunk's message indexes say it holds none of the topics
+        stream.seek(index.chunk_start_offset + 1 + 8)  # past the opcode and record length
+        records = breakup_chunk(Chunk.read(ReadDataStream(stream)), validate_crc=True)
+        messages = [r for r in records if isinstance(r, Message) and keep[r.channel_id]]
+        messages.sort(key=attrgetter('log_time'))
+        for message in messages:
+            channel = summary.channels[message.channel_id]
+            yield summary.schemas.get(channel.schema_id), channel, message
+
+
 def _iter_file(path, topics, allow_truncated, report):
     with open(path, 'rb') as stream:
         complete = _has_footer(stream, path)
         try:
             if complete:
                 reader = make_reader(stream, validate_crcs=True)
-                if reader.get_summary() is not None and reader.get_summary().chunk_indexes:
-                    yield from reader.iter_messages(topics=topics, log_time_order=True)
+                summary = reader.get_summary()
+                if summary is not None and summary.chunk_indexes:
+                    yield from _iter_indexed(stream, reader, summary, topics)
                     return
             size = stream.seek(0, os.SEEK_END)
             stream.seek(0)
@@ -517,7 +563,7 @@ def group_frames(path, messages, topics, require, report):
     """Yield a Frame per header stamp from (mcap path, topic, Image message) tuples.
 
     A frame is emitted as soon as all `require` topics of its stamp have arrived; frames still
-    incomplete at the end are counted in the report. Shared by iter_frames and frame_reader.
+    incomplete at the end are counted in the report.
     """
     topics = [topics] if isinstance(topics, str) else list(topics)
     require = set(topics if require is None else require)
