@@ -39,7 +39,7 @@ import zstandard
 
 from riskmonitor_ros import bag, dataset, scoring, tokens, training
 from riskmonitor_ros.checkpoint import save_checkpoint
-from riskmonitor_ros.cli.common import keep_freed_memory
+from riskmonitor_ros.allocator import keep_freed_memory
 from riskmonitor_ros.cli.main import main as cli_main
 from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
 

@@ -10,7 +10,7 @@ import torch
 
 from riskmonitor_ros import bag, brake, dataset, metrics, scoring, synthetic
 from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint
-from riskmonitor_ros.cli.common import keep_freed_memory
+from riskmonitor_ros.allocator import keep_freed_memory
 from riskmonitor_ros.cli.main import main
 from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
 

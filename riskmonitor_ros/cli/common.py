@@ -1,6 +1,4 @@
 """Steps that several verbs share: loading bags with a progress bar, reporting losses, memory."""
-import ctypes
-import ctypes.util
 import sys
 
 from tqdm import tqdm
@@ -26,26 +24,6 @@ def load_bags(paths, d=None, n_modes=None, sequence_gap_s=SEQUENCE_GAP_S, bf16=F
 
 
 # glibc's mallopt parameters (malloc.h)
-_M_TRIM_THRESHOLD = -1
-_M_MMAP_THRESHOLD = -3
-
-
-def keep_freed_memory() -> bool:
-    """Keep freed memory in the process for reuse instead of returning it to the OS (glibc).
-
-    By default glibc maps blocks of a few MB on their own and unmaps them when freed, and trims
-    the heap, so every batch's tensors page-fault their memory back in: about 10,000 page faults
-    a forward pass of 64 frames at N_a 50, a quarter of the model's CPU time (measured on 2
-    cores: 0.78 ms a frame before, 0.57 after, bf16, one thread). Afterwards blocks up to 32 MiB
-    (glibc's maximum) come from the heap, which is not trimmed: memory stays at its high-water
-    mark, the right trade for a batch job. Returns whether it took effect (False without
-    glibc).
-    """
-    try:
-        mallopt = ctypes.CDLL(ctypes.util.find_library('c')).mallopt
-    except (OSError, AttributeError):
-        return False
-    return bool(mallopt(_M_TRIM_THRESHOLD, 1 << 30) and mallopt(_M_MMAP_THRESHOLD, 32 << 20))
 
 
 def warn_read_report(path, report):

@@ -13,8 +13,8 @@ from tqdm import tqdm
 from riskmonitor_ros import bag, checkpoint, plots, scoring, training
 from riskmonitor_ros.brake import BrakeSettings
 from riskmonitor_ros.cli import args as argtypes
-from riskmonitor_ros.cli.common import (add_truncated_argument, keep_freed_memory,
-                                        warn_read_report)
+from riskmonitor_ros.allocator import keep_freed_memory
+from riskmonitor_ros.cli.common import add_truncated_argument, warn_read_report
 
 HELP = ('Score token bags offline: per-frame risk and brake decisions (CSV), a summary with '
         'metrics where the bags have labels, and plots.')
