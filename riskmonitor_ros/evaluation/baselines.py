@@ -7,7 +7,6 @@ trajectories and mode scores; MC Dropout reruns the planner's plan head on the p
 """
 from dataclasses import dataclass
 import math
-import time
 from typing import Protocol
 
 import numpy as np
@@ -15,6 +14,7 @@ import torch
 from torch import nn
 
 from riskmonitor_ros.evaluation.frames import PlannerFrames
+from riskmonitor_ros.evaluation.timing import median_ms
 from riskmonitor_ros.metrics import average_precision
 from riskmonitor_ros.sim import labels
 from riskmonitor_ros.sim.pipeline import PLANNER_PATH
@@ -292,13 +292,7 @@ class MCDropout:
                 'full_planner_batched_ms': lambda: full(self.k)}
         cost = {'k': self.k, 'n_agents': n_agents, 'threads': torch.get_num_threads()}
         for key, run in runs.items():
-            run()  # warm-up
-            times = []
-            for _ in range(repeats):
-                start = time.perf_counter()
-                run()
-                times.append((time.perf_counter() - start) * 1e3)
-            cost[key] = float(np.median(times))
+            cost[key] = median_ms(run, repeats)
         return cost
 
 

@@ -5,7 +5,6 @@ Every scene of a set runs `runs_per_scene` times with seeded jitter under every 
 policies are compared on the same jittered situations. Critical scenes get NeuroNCAP's score,
 nominal scenes the false-brake rate and the speed lost to braking.
 """
-import multiprocessing
 import time
 
 import numpy as np
@@ -14,7 +13,7 @@ from tqdm import tqdm
 
 from riskmonitor_ros.sim import scenarios
 from riskmonitor_ros.sim.episode import run_episode
-from riskmonitor_ros.sim.generate import run_specs
+from riskmonitor_ros.sim.generate import imap_pool, run_specs
 from riskmonitor_ros.sim.pipeline import CHECKPOINT_PATH, PLANNER_PATH
 from riskmonitor_ros.sim.planner import load_planner
 from riskmonitor_ros.sim.policies import make_policy, POLICIES
@@ -121,15 +120,7 @@ def run_closed_loop(split, set_name, runs_per_scene, policies=POLICIES, checkpoi
             str(checkpoint or CHECKPOINT_PATH), threshold)
     bar = dict(total=len(specs), desc=f'{split}_{set_name} closed loop', unit='run',
                disable=not progress)
-    if workers <= 1:
-        previous = torch.get_num_threads()
-        _init(*args)
-        try:
-            return [_run(spec) for spec in tqdm(specs, **bar)]
-        finally:
-            torch.set_num_threads(previous)
-    with multiprocessing.get_context('spawn').Pool(workers, _init, args) as pool:
-        return list(tqdm(pool.imap(_run, specs), **bar))
+    return list(tqdm(imap_pool(_run, specs, workers, _init, args), **bar))
 
 
 def _mean(values):

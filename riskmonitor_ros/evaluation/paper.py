@@ -26,6 +26,7 @@ from riskmonitor_ros import checkpoint, dataset, metrics, training
 from riskmonitor_ros.evaluation import baselines, closed_loop, frames, report, ros_loop
 from riskmonitor_ros.evaluation.balance import balance_runs
 from riskmonitor_ros.evaluation.bootstrap import bootstrap
+from riskmonitor_ros.evaluation.timing import median_ms
 from riskmonitor_ros.model import ModelConfig
 from riskmonitor_ros.sim import generate, pipeline, scenarios
 
@@ -235,17 +236,6 @@ def evaluate(labels, scores, eval_set, is_probability, n_boot, seed):
             'bootstrap_replicates': replicates}
 
 
-def time_per_frame_ms(fn, repeats=50):
-    """Return the median wall time of fn() in ms."""
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - start) * 1e3)
-    return float(np.median(times))
-
-
 def open_loop(bench, train_set, val_set, test_sets):
     """Train the learned monitors, fit the baselines, score both test sets."""
     s = bench.settings
@@ -275,7 +265,7 @@ def method_costs(methods, eval_set):
     """Return each method's cost per frame (ms) on a frame with the set's most agents."""
     i = int(np.argmax(eval_set.tokens.n_agents()))
     one = EvalSet('one frame', _one_frame_tokens(eval_set.tokens, i), eval_set.frames.subset([i]))
-    costs = {name: time_per_frame_ms(lambda m=m: _score(m, one)) for name, m in methods.items()}
+    costs = {name: median_ms(lambda m=m: _score(m, one)) for name, m in methods.items()}
     n_agents = int(eval_set.tokens.n_agents()[i])
     mc = methods.get('MC Dropout')
     if mc is not None:

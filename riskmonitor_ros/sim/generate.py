@@ -118,16 +118,25 @@ def imap_runs(specs, planner_path, workers, perception=None, controller=None,
     args = (str(planner_path), (perception or PerceptionConfig()).to_dict(),
             (controller or ControllerConfig()).to_dict(),
             None if brake_checkpoint is None else str(brake_checkpoint), threshold)
+    yield from imap_pool(_run, specs, workers, _init, args)
+
+
+def imap_pool(fn, items, workers, initializer, initargs):
+    """Yield fn(item) for every item, in order, from `workers` spawned processes.
+
+    Each process runs initializer(*initargs) first; with workers <= 1 this process does, and
+    its torch thread count is restored afterwards (initializers set one thread per worker).
+    """
     if workers <= 1:
         previous = torch.get_num_threads()
-        _init(*args)
+        initializer(*initargs)
         try:
-            yield from map(_run, specs)
+            yield from map(fn, items)
         finally:
             torch.set_num_threads(previous)
         return
-    with multiprocessing.get_context('spawn').Pool(workers, _init, args) as pool:
-        yield from pool.imap(_run, specs)
+    with multiprocessing.get_context('spawn').Pool(workers, initializer, initargs) as pool:
+        yield from pool.imap(fn, items)
 
 
 def generate_bag(path, split, set_name, n_runs, planner_path, seed=0, workers=2,
