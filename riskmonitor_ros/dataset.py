@@ -56,6 +56,19 @@ class TokenDataset:
         """Return N_a per frame."""
         return np.diff(self.offsets)
 
+    def subset(self, index):
+        """Return the frames at integer positions `index` as a TokenDataset (copies)."""
+        index = np.asarray(index, dtype=np.int64)
+        counts = self.n_agents()[index]
+        rows = (np.concatenate([np.arange(self.offsets[i], self.offsets[i + 1]) for i in index])
+                if index.size else np.zeros(0, np.int64))
+        return TokenDataset(
+            plan_token=self.plan_token[index], motion_tokens=self.motion_tokens[rows],
+            offsets=np.r_[0, np.cumsum(counts)].astype(np.int64),
+            collision_loss=self.collision_loss[index], stamp_ns=self.stamp_ns[index],
+            bag_index=self.bag_index[index], sequence=self.sequence[index],
+            bag_paths=list(self.bag_paths), fingerprint=self.fingerprint)
+
     def batch(self, index, a_max=None):
         """Return padded tensors (plan (B, d), motion (B, A, N_m, d), mask (B, A), labels (B,)).
 

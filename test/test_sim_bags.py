@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from riskmonitor_ros import bag, dataset
 from riskmonitor_ros.sim import generate, pipeline
@@ -71,6 +72,12 @@ def test_loads_as_a_dataset_with_one_sequence_per_run(small_bag):
     assert len(data) == summary['frames']
     assert np.unique(data.sequence).size == 4
     assert int(data.labels.sum()) == summary['collision_frames']
+    # A subset holds exactly those frames: the same padded batch as indexing the whole set.
+    index = np.array([len(data) - 1, 0, len(data) // 2])
+    part = data.subset(index)
+    for whole, sub in zip(data.batch(index), part.batch(np.arange(index.size))):
+        assert torch.equal(whole, sub)
+    np.testing.assert_array_equal(part.stamp_ns, data.stamp_ns[index])
 
 
 def test_same_seed_gives_identical_bags_whatever_the_workers(small_bag, tmp_path):

@@ -70,10 +70,10 @@ def _batches(frames, size=CHUNK_FRAMES):
                      torch.from_numpy(boxes), torch.from_numpy(valid))
 
 
-def _score_batches(frames, score_batch):
-    """Return the (F,) float64 concatenation of score_batch(_Batch) over all frames."""
+def _score_batches(batches, score_batch):
+    """Return the (F,) float64 concatenation of score_batch(_Batch) over padded batches."""
     with torch.no_grad():
-        parts = [score_batch(batch).numpy() for batch in _batches(frames)]
+        parts = [score_batch(batch).numpy() for batch in batches]
     return np.concatenate(parts).astype(np.float64) if parts else np.zeros(0)
 
 
@@ -127,7 +127,7 @@ class RBD:
 
     def score(self, frames):
         """Return (F,) collision losses (or 0 / 1 with indicator) of the plans."""
-        loss = _score_batches(frames, self._loss)
+        loss = _score_batches(_batches(frames), self._loss)
         return (loss > 0).astype(np.float64) if self.indicator else loss
 
 
@@ -188,11 +188,12 @@ class GMM:
         """Set sigma0 to the grid value with the best average precision on `val`."""
         if not val.labels.any():
             raise ValueError('GMM.fit needs validation frames with at least one collision')
-        self.validation_ap = {s: average_precision(val.labels, self._probability(val, s))
+        batches = list(_batches(val))  # padded once for the whole grid
+        self.validation_ap = {s: average_precision(val.labels, self._probability(batches, s))
                               for s in self.sigma0_grid}
         self.sigma0 = max(self.validation_ap, key=self.validation_ap.get)
 
-    def _probability(self, frames, sigma0):
+    def _probability(self, batches, sigma0):
         def batch_probability(batch):
             n_steps = batch.plans.shape[1]
             variance = torch.arange(1, n_steps + 1, dtype=torch.float64) * sigma0  # (T,)
@@ -204,11 +205,11 @@ class GMM:
             # 1 - prod_k (1 - P(c|k)) with 1 - P(c|k) = prod_a (1 - P(c|a,k)): one product
             # over agents and steps, summed in logs so that small risks do not round to 0.
             return -torch.expm1(torch.log1p(-p_agent_step).sum(dim=(1, 2)))
-        return _score_batches(frames, batch_probability)
+        return _score_batches(batches, batch_probability)
 
     def score(self, frames):
         """Return (F,) collision probabilities at the current sigma0."""
-        return self._probability(frames, self.sigma0)
+        return self._probability(_batches(frames), self.sigma0)
 
 
 class MCDropout:

@@ -35,6 +35,9 @@ class PlannerFrames:
     scene: np.ndarray  # (F,) str, the run's scene, or '<bag name>/seq<k>' outside any run
     scenario_type: np.ndarray  # (F,) str: stationary, frontal, side, nominal or unknown
     bag_paths: list = field(default_factory=list)
+    # The same frames' tokens (dataset.TokenDataset), for the methods that read tokens; set by
+    # whoever loads both (evaluation.paper.load_set).
+    tokens: object = None
 
     @property
     def labels(self):
@@ -61,7 +64,8 @@ class PlannerFrames:
             agent_boxes=[self.agent_boxes[i] for i in index],
             collision_loss=self.collision_loss[index], bag_index=self.bag_index[index],
             sequence=self.sequence[index], scene=self.scene[index],
-            scenario_type=self.scenario_type[index], bag_paths=list(self.bag_paths))
+            scenario_type=self.scenario_type[index], bag_paths=list(self.bag_paths),
+            tokens=None if self.tokens is None else self.tokens.subset(index))
 
 
 def _shape_error(path, stamp_ns, topic, shape, expected):

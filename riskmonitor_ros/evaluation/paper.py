@@ -83,11 +83,15 @@ class BenchSettings:
 
 @dataclass
 class EvalSet:
-    """One labelled set: its tokens (for the learned monitors) and planner outputs."""
+    """One labelled set: its planner outputs, which carry its tokens (frames.tokens)."""
 
     name: str
-    tokens: dataset.TokenDataset
     frames: frames.PlannerFrames
+
+    @property
+    def tokens(self):
+        """Return the set's TokenDataset."""
+        return self.frames.tokens
 
 
 @dataclass
@@ -163,13 +167,16 @@ def load_set(bench, name, bags):
     outputs = frames.load_planner_frames([str(b) for b in bags])
     if not np.array_equal(tokens.stamp_ns, outputs.stamp_ns):
         raise RuntimeError(f'{name}: token and planner-output frames differ')
-    return EvalSet(name, tokens, outputs)
+    return EvalSet(name, replace(outputs, tokens=tokens))
 
 
 # ----------------------------------------------------------------------------- 2. open loop
 
 class EnsembleMethod:
-    """A trained RiskMonitor or LP-FCN ensemble behind the baselines' scoring interface."""
+    """A trained RiskMonitor or LP-FCN ensemble behind the baselines' scoring interface.
+
+    It reads the tokens that PlannerFrames carry (frames.tokens).
+    """
 
     is_probability = True
 
@@ -177,13 +184,14 @@ class EnsembleMethod:
         self.name, self.model, self.threshold = name, model, threshold
 
     def fit(self, val):
-        """Choose the brake threshold: max F1 on the validation set."""
-        risks = self.score(val)
-        self.threshold = training.choose_threshold(val.frames.labels, risks)
+        """Choose the brake threshold: max F1 on the validation frames."""
+        self.threshold = training.choose_threshold(val.labels, self.score(val))
 
-    def score(self, eval_set):
+    def score(self, frames_):
         """Return the ensemble risk of every frame."""
-        return training.score_dataset(self.model, eval_set.tokens)[0].astype(np.float64)
+        if frames_.tokens is None:
+            raise ValueError(f'{self.name} reads tokens: load the frames with their tokens')
+        return training.score_dataset(self.model, frames_.tokens)[0].astype(np.float64)
 
 
 def train_method(name, train_set, settings, cfg_overrides=None, train_overrides=None):
@@ -198,19 +206,6 @@ def train_method(name, train_set, settings, cfg_overrides=None, train_overrides=
     return EnsembleMethod(name, model), {'config': cfg.to_dict(), 'settings': train.to_dict(),
                                          'focal_alpha': log['focal_alpha'],
                                          'final_loss': log['epochs'][-1]['loss']}
-
-
-def _score(method, eval_set):
-    if isinstance(method, EnsembleMethod):
-        return method.score(eval_set)
-    return np.asarray(method.score(eval_set.frames), dtype=np.float64)
-
-
-def _fit(method, val_set):
-    if isinstance(method, EnsembleMethod):
-        method.fit(val_set)
-    else:
-        method.fit(val_set.frames)
 
 
 def report_metrics(labels, scores, is_probability):
@@ -250,9 +245,9 @@ def open_loop(bench, train_set, val_set, test_sets):
     results, scores = {}, {}
     for name, method in methods.items():
         bench.log(f'{name}: fit on validation, score the test sets')
-        _fit(method, val_set)
+        method.fit(val_set.frames)
         for eval_set in test_sets.values():
-            risk = _score(method, eval_set)
+            risk = np.asarray(method.score(eval_set.frames), dtype=np.float64)
             scores[eval_set.name, name] = risk
             results.setdefault(eval_set.name, {})[name] = evaluate(
                 eval_set.frames.labels, risk, eval_set, method.is_probability, s.n_boot, s.seed)
@@ -263,10 +258,10 @@ def open_loop(bench, train_set, val_set, test_sets):
 
 def method_costs(methods, eval_set):
     """Return each method's cost per frame (ms) on a frame with the set's most agents."""
-    i = int(np.argmax(eval_set.tokens.n_agents()))
-    one = EvalSet('one frame', _one_frame_tokens(eval_set.tokens, i), eval_set.frames.subset([i]))
-    costs = {name: median_ms(lambda m=m: _score(m, one)) for name, m in methods.items()}
-    n_agents = int(eval_set.tokens.n_agents()[i])
+    i = int(np.argmax(eval_set.frames.n_agents()))
+    one = eval_set.frames.subset([i])
+    costs = {name: median_ms(lambda m=m: m.score(one)) for name, m in methods.items()}
+    n_agents = int(one.n_agents()[0])
     mc = methods.get('MC Dropout')
     if mc is not None:
         # What MC Dropout costs a planner that cannot be cut open after its plan token.
@@ -274,15 +269,6 @@ def method_costs(methods, eval_set):
         costs[f'MC Dropout, {mc.k} full planner passes'] = full['full_planner_ms']
         costs[f'MC Dropout, {mc.k} full planner passes batched'] = full['full_planner_batched_ms']
     return {'n_agents': n_agents, 'ms_per_frame': costs}
-
-
-def _one_frame_tokens(tokens, i):
-    start, end = tokens.offsets[i], tokens.offsets[i + 1]
-    return dataset.TokenDataset(
-        plan_token=tokens.plan_token[i:i + 1], motion_tokens=tokens.motion_tokens[start:end],
-        offsets=np.array([0, end - start]), collision_loss=tokens.collision_loss[i:i + 1],
-        stamp_ns=tokens.stamp_ns[i:i + 1], bag_index=tokens.bag_index[i:i + 1],
-        sequence=tokens.sequence[i:i + 1])
 
 
 # ----------------------------------------------------------------------------- 3. ablations
@@ -308,7 +294,7 @@ def ablations(bench, train_set, test_sets, reference):
                                                           members=members), cfg, train)
         row = {}
         for eval_set in test_sets.values():
-            risk = method.score(eval_set)
+            risk = method.score(eval_set.frames)
             m = report_metrics(eval_set.frames.labels, risk, True)
             row[eval_set.name] = {'auroc': m['auroc'], 'ap': m['ap']}
         if log is not None:
