@@ -9,8 +9,12 @@ and 300 (VAD-like), d = 256, N_m = 6, a 4-member ensemble on the CPU:
 - naive: riskmonitor_node whose scorer runs the members one by one, in a Python loop;
 - node:  riskmonitor_node as shipped (all members in one batched pass).
 
+The scoring nodes run at each precision asked for (the node's precision parameter; bf16 casts
+the weights once at start-up).
+
     python benchmarks/bench_node_latency.py                  # 2,000 frames per case
     python benchmarks/bench_node_latency.py --soak-s 600     # plus 100 Hz for 10 min, N_a 50
+    python benchmarks/bench_node_latency.py --kinds echo node --precision bf16 --threads 1
 """
 import argparse
 import os
@@ -67,13 +71,15 @@ class NaiveScorer:
         for i in range(cfg.n_members):
             member = build_model(one).eval()
             member.load_state_dict({k: v[i:i + 1] for k, v in state.items()})
+            member.to(scorer._dtype)
             self.members.append(member)
         self.record, self.path, self.n_members = scorer.record, scorer.path, cfg.n_members
+        self.precision, self._dtype = scorer.precision, scorer._dtype
 
     def score(self, plan_token, motion_tokens):
         with torch.inference_mode():
-            plan = torch.as_tensor(plan_token).view(1, self.d)
-            motion = torch.as_tensor(motion_tokens).unsqueeze(0)
+            plan = torch.as_tensor(plan_token).view(1, self.d).to(self._dtype)
+            motion = torch.as_tensor(motion_tokens).unsqueeze(0).to(self._dtype)
             mask = torch.ones(motion.shape[:2], dtype=torch.bool)
             risks = np.array([float(predict_risk(m, plan, motion, mask)[0][0])
                               for m in self.members])
@@ -91,9 +97,9 @@ def run_role(role, ros_args):
     spin(node)
 
 
-def start(kind, checkpoint, env, threads):
+def start(kind, checkpoint, env, threads, precision):
     params = ['-p', f'checkpoint:={checkpoint}', '-p', 'timeout_s:=30.0',
-              '-p', f'threads:={threads}']
+              '-p', f'threads:={threads}', '-p', f'precision:={precision}']
     if kind == 'node':
         cmd = [sys.executable, '-m', 'riskmonitor_ros.node', '--ros-args', *params, *REMAP]
     else:
@@ -198,6 +204,9 @@ def main():
     parser.add_argument('--soak-s', type=float, default=0.0,
                         help='also publish at 100 Hz (N_a 50) to the node for this long')
     parser.add_argument('--domain-id', type=int, default=42)
+    parser.add_argument('--precision', nargs='+', default=['fp32', 'bf16'],
+                        choices=('fp32', 'bf16', 'auto'),
+                        help='precisions of the naive and node cases, side by side')
     parser.add_argument('--threads', type=int, default=0,
                         help="the node's torch threads (its threads parameter; 0 = default)")
     args, ros_args = parser.parse_known_args()
@@ -214,17 +223,21 @@ def main():
         rclpy.init(context=context, domain_id=args.domain_id)
         print(f'{os.cpu_count()} cores, torch {torch.__version__}, {args.frames} frames per '
               'case, publish -> brake arrival, ms')
-        print(f'{"node":>6} {"N_a":>4} {"p50":>7} {"p90":>7} {"p99":>7} {"max":>7}')
-        for kind in args.kinds:
-            proc = start(kind, ckpt, env, args.threads)
+        print(f'{"node":>11} {"N_a":>4} {"p50":>7} {"p90":>7} {"p99":>7} {"max":>7}')
+        cases = [(kind, precision) for kind in args.kinds
+                 for precision in (['-'] if kind == 'echo' else args.precision)]
+        for kind, precision in cases:
+            proc = start(kind, ckpt, env, args.threads, precision)
+            name = kind if kind == 'echo' else f'{kind} {precision}'
+
             planner = Planner(context)
             try:
                 if not planner.wait(planner.ready, 60):
-                    raise RuntimeError(f'{kind} did not come up: {proc.stderr.read()}')
+                    raise RuntimeError(f'{name} did not come up: {proc.stderr.read()}')
                 for n_agents in args.agents:
                     lat = planner.ping_pong(args.frames, n_agents, np.random.default_rng(0))
                     p50, p90, p99 = np.percentile(lat, [50, 90, 99])
-                    print(f'{kind:>6} {n_agents:4d} {p50:7.2f} {p90:7.2f} {p99:7.2f} '
+                    print(f'{name:>11} {n_agents:4d} {p50:7.2f} {p90:7.2f} {p99:7.2f} '
                           f'{lat.max():7.2f}', flush=True)
                 if kind == 'node' and args.soak_s > 0:
                     sent, scored, rss0, rss1 = soak(planner, proc.pid, args.soak_s)

@@ -4,6 +4,7 @@ riskmonitor:
   ros__parameters:
     checkpoint: ''            # empty: the checkpoint bundled with the package
     device: cpu               # cpu or cuda
+    precision: auto           # bf16 | fp32 | auto (bf16 where the CPU has native bf16)
     threads: 1                # torch CPU threads: 1 is fastest for N_a ~50, 2 for N_a ~300
     hysteresis: 0.1           # release under threshold - hysteresis
     engage_frames: 1          # consecutive frames over threshold before braking

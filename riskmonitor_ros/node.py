@@ -58,10 +58,11 @@ class RiskMonitorNode(Node):
         self.get_logger().info(
             f'{self.scorer.path.name}: {self.scorer.record.config.model} x'
             f'{self.scorer.n_members}, d {self.scorer.d}, N_m {self.scorer.n_modes}, '
+            f'{self.scorer.precision}, '
             f'threshold {params.threshold:.3f}')
 
-    def _load_scorer(self, path, device, threads):
-        self.scorer = RiskScorer(path, device, threads)
+    def _load_scorer(self, path, device, threads, precision):
+        self.scorer = RiskScorer(path, device, threads, precision)
         return self.scorer
 
     def _on_token(self, kind, msg):

@@ -1,4 +1,10 @@
-"""Score one planner frame with a checkpoint's ensemble: all members in one batched pass."""
+"""Score one planner frame with a checkpoint's ensemble: all members in one batched pass.
+
+In bf16 the weights are cast once at load, not per call as autocast does: for a single frame
+autocast's weight casts cost more than its faster GEMMs save (N_a 50: 2.0 ms a frame with
+bf16 weights, 2.7 fp32, 3.6 autocast; N_a 300: 3.7, 11.4 and 7.0 ms; one thread, AMX CPU).
+Risks move by about 1e-4 against fp32.
+"""
 from pathlib import Path
 
 import numpy as np
@@ -6,18 +12,26 @@ import torch
 
 from riskmonitor_ros.checkpoint import load_checkpoint
 from riskmonitor_ros.model import predict_risk
+from riskmonitor_ros.training import resolve_precision
 
+PRECISIONS = ('auto', 'bf16', 'fp32')
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / 'data' / 'default_riskmonitor.safetensors'
 
 
 class RiskScorer:
     """A loaded ensemble that turns (plan token, motion tokens) into risks."""
 
-    def __init__(self, checkpoint_path, device='cpu', threads=0):
+    def __init__(self, checkpoint_path, device='cpu', threads=0, precision='auto'):
+        """precision: 'bf16', 'fp32' or 'auto' (bf16 where the device computes it natively)."""
+        if precision not in PRECISIONS:
+            raise ValueError(f'precision must be one of {PRECISIONS}, got {precision!r}')
         if threads:
             torch.set_num_threads(int(threads))
         self.model, self.record = load_checkpoint(checkpoint_path, device)
         self.device = device
+        self.precision = resolve_precision(precision, device)
+        self._dtype = torch.bfloat16 if self.precision == 'bf16' else torch.float32
+        self.model.to(self._dtype)
         self.path = Path(checkpoint_path)
         # torch initialises lazily: a few passes now keep the first real frames fast.
         for n_agents in (0, 8, 8):
@@ -44,6 +58,7 @@ class RiskScorer:
         with torch.inference_mode():
             plan = torch.as_tensor(plan_token, device=self.device).view(1, self.d)
             motion = torch.as_tensor(motion_tokens, device=self.device).unsqueeze(0)
+            plan, motion = plan.to(self._dtype), motion.to(self._dtype)
             mask = torch.ones(motion.shape[:2], dtype=torch.bool, device=self.device)
             risk, members = predict_risk(self.model, plan, motion, mask)
         return float(risk[0]), members[:, 0].cpu().numpy().astype(np.float64)

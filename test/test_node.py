@@ -83,9 +83,10 @@ def rig_factory(tmp_path):
         assert rig.close() == 0, rig.node.log()
 
 
-def test_scores_paired_frames_like_the_offline_scorer(rig_factory, tmp_path):
+@pytest.mark.parametrize('precision', ['fp32', 'bf16'])
+def test_scores_paired_frames_like_the_offline_scorer(rig_factory, tmp_path, precision):
     ckpt = riskmonitor_checkpoint(tmp_path / 'rm.safetensors')
-    rig = rig_factory(ckpt, timeout_s=30.0)
+    rig = rig_factory(ckpt, timeout_s=30.0, precision=precision)
     agents = [3, 0, 1, 5]
     frames = [(np.random.default_rng(i).normal(size=(1, D)).astype(np.float32),
                motion_tokens(n, seed=i)) for i, n in enumerate(agents)]
@@ -93,7 +94,7 @@ def test_scores_paired_frames_like_the_offline_scorer(rig_factory, tmp_path):
         rig.frame(i, plan, motion)
     assert rig.client.spin_until(lambda: len(rig.frame_statuses()) == len(frames), 10), \
         rig.node.log()
-    scorer = RiskScorer(ckpt)
+    scorer = RiskScorer(ckpt, precision=precision)
     expected = [scorer.score(p[0], m) for p, m in frames]
     assert [m.data for _, m in rig.risk] == pytest.approx([r for r, _ in expected], abs=1e-6)
     statuses = rig.frame_statuses()
@@ -349,6 +350,15 @@ def test_bad_checkpoint_is_one_clear_error_and_exit_code_1(tmp_path, content):
         timeout=60)
     assert result.returncode == 1
     assert 'broken.safetensors' in result.stderr and 'Traceback' not in result.stderr
+
+
+def test_bad_precision_is_one_clear_error_and_exit_code_1():
+    result = subprocess.run(
+        [sys.executable, '-m', 'riskmonitor_ros.node', '--ros-args', '-p', 'precision:=fp16'],
+        env=ros_env(next_domain_id()), capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert "precision must be one of ('auto', 'bf16', 'fp32'), got 'fp16'" in result.stderr
+    assert 'Traceback' not in result.stderr
 
 
 def test_the_packaged_config_file_loads(rig_factory, tmp_path):
