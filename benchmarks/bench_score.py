@@ -1,12 +1,14 @@
 """Throughput of `riskmonitor score` at N_a = 50, d = 256, N_m = 6, a 4-member ensemble, CPU.
 
 Writes a token bag of random float32 tokens (like a planner's activations, which zstd hardly
-compresses) to a temporary directory, then times in one run, side by side:
+compresses) to a temporary directory, and the same frames again as --bags bags (a test set of
+drives), then times in one run, side by side:
 
 - read: the bag reading alone as score's reader thread does it (bag.iter_frames: decompression,
   CRC checks, mcap record parsing, mcap_ros2 CDR decoding; then validation and padding);
 - per precision, score: the whole verb in-process (reading on a worker thread, the model, the
-  brake policy, CSV and summary; no plots), the figure of the issue;
+  brake policy, CSV and summary; no plots), the figure of the issue, on the one bag (one
+  process) and on the bags (score's default: one worker process per core);
 - model: the forward passes alone on the same padded batches.
 
     python benchmarks/bench_score.py                 # 3,000 frames, bf16 and fp32
@@ -24,6 +26,7 @@ import itertools
 import os
 from pathlib import Path
 import resource
+import shutil
 import tempfile
 import time
 import zlib
@@ -33,6 +36,7 @@ from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
+import lz4.frame
 import numpy as np
 import torch
 import zstandard
@@ -46,13 +50,22 @@ from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
 D, N_MODES, N_AGENTS = 256, 6, 50
 
 
-def write_bag(path, frames, quantized=False, seed=0, compression='zstd'):
+def write_bags(path, frames, n_bags, **kwargs):
+    """Write the frames of write_bag(path, frames) again as n_bags bags; return their paths."""
+    per_bag = -(-frames // n_bags)
+    paths = [path.with_name(f'{path.name}_part{i}') for i in range(n_bags)]
+    for i, part in enumerate(paths):
+        write_bag(part, min(per_bag, frames - i * per_bag), first=i * per_bag, **kwargs)
+    return paths
+
+
+def write_bag(path, frames, quantized=False, seed=0, compression='zstd', first=0):
     """Write `frames` frames of 50 agents' random tokens, 10 Hz, labels at 10 %.
 
     quantized rounds the tokens to the 1/16 levels of riskmonitor_ros.synthetic, which zstd
     compresses about 3x (and decompresses faster).
     """
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng([seed, first])
 
     def tokens(rows):
         x = rng.standard_normal((rows, D), np.float32)
@@ -62,7 +75,7 @@ def write_bag(path, frames, quantized=False, seed=0, compression='zstd'):
               dataset.META_PLANNER: 'random-tokens'}
     with bag.BagWriter(path, custom_data=custom, compression=compression) as writer:
         for i in range(frames):
-            writer.write_frame(1_700_000_000 * 10**9 + i * 100_000_000, {
+            writer.write_frame(1_700_000_000 * 10**9 + (first + i) * 100_000_000, {
                 bag.PLAN_TOKEN_TOPIC: tokens(1),
                 bag.MOTION_TOKENS_TOPIC: tokens(N_AGENTS * N_MODES),
                 bag.COLLISION_LOSS_TOPIC: np.array([[float(rng.random() < 0.1)]], np.float32),
@@ -70,15 +83,16 @@ def write_bag(path, frames, quantized=False, seed=0, compression='zstd'):
 
 
 def _cpu_s():
-    usage = resource.getrusage(resource.RUSAGE_SELF)
-    return usage.ru_utime + usage.ru_stime
+    return sum(u.ru_utime + u.ru_stime for u in map(resource.getrusage, (
+        resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)))
 
 
-def time_verb(ckpt, bag_path, out, precision, batch_size, threads):
-    """Return (frames/s, CPU s per frame) of the whole score verb."""
-    argv = ['score', str(ckpt), str(bag_path), '--out', str(out), '--no-plots', '--quiet',
-            '--precision', precision, '--batch-size', str(batch_size), '--threads', str(threads)]
-    frames = bag.read_info(bag_path).message_counts[bag.PLAN_TOKEN_TOPIC]
+def time_verb(ckpt, bag_paths, out, precision, batch_size, threads):
+    """Return (frames/s, CPU s per frame, its worker processes' included) of the score verb."""
+    argv = ['score', str(ckpt), *map(str, bag_paths), '--out', str(out), '--no-plots',
+            '--quiet', '--precision', precision, '--batch-size', str(batch_size), '--threads',
+            str(threads)]
+    frames = sum(bag.read_info(p).message_counts[bag.PLAN_TOKEN_TOPIC] for p in bag_paths)
     start, cpu = time.perf_counter(), _cpu_s()
     with contextlib.redirect_stdout(io.StringIO()):
         assert cli_main(argv) == 0
@@ -89,22 +103,22 @@ def time_model(model, bag_path, precision, batch_size, threads):
     """Return frames/s of the forward passes alone, on batches padded beforehand."""
     torch.set_num_threads(threads)
     # read_batches refills a batch's buffer two batches later: copy each batch as it comes
-    batches = [(torch.from_numpy(b.plan_token), torch.from_numpy(b.motion_tokens.copy()),
-                torch.ones(b.motion_tokens.shape[:2], dtype=torch.bool))
-               for b in scoring.read_batches(bag_path, D, N_MODES, batch_size)]
     dtype = torch.bfloat16 if precision == 'bf16' else torch.float32
+    batches = [(torch.from_numpy(b.plan_token), b.motion_tokens.clone(),
+                torch.ones(b.motion_tokens.shape[:2], dtype=torch.bool))
+               for b in scoring.read_batches(bag_path, D, N_MODES, batch_size, dtype=dtype)]
     with training.autocast(precision, 'cpu'):
         predict_risk(model, *batches[0])  # warm-up
         start = time.perf_counter()
         for plan, motion, mask in batches:
-            predict_risk(model, plan, motion.to(dtype), mask)
+            predict_risk(model, plan, motion, mask)
     return sum(len(b[0]) for b in batches) / (time.perf_counter() - start)
 
 
-def time_read(bag_path, batch_size):
-    """Return (frames/s, CPU s per frame) of reading, validating and padding alone."""
+def time_read(bag_path, batch_size, dtype):
+    """Return (frames/s, CPU s per frame) of reading, validating and padding (to dtype) alone."""
     frames, start, cpu = 0, time.perf_counter(), _cpu_s()
-    for batch in scoring.read_batches(bag_path, D, N_MODES, batch_size):
+    for batch in scoring.read_batches(bag_path, D, N_MODES, batch_size, dtype=dtype):
         frames += len(batch.stamp_ns)
     return frames / (time.perf_counter() - start), (_cpu_s() - cpu) / frames
 
@@ -114,6 +128,15 @@ def _chunks(stream, summary):
     for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
         stream.seek(index.chunk_start_offset + 1 + 8)
         yield Chunk.read(ReadDataStream(stream))
+
+
+def _decompress(chunk):
+    """Return a chunk's records bytes, as mcap decompresses them."""
+    if chunk.compression == 'zstd':
+        return zstandard.decompress(chunk.data, chunk.uncompressed_size)
+    if chunk.compression == 'lz4':
+        return lz4.frame.decompress(chunk.data)
+    return chunk.data
 
 
 def read_split(bag_path, batch_size, repeats=3):
@@ -147,10 +170,8 @@ def read_split(bag_path, batch_size, repeats=3):
 
     stages = [
         ('file read of the chunk records', lambda: _chunks(stream, summary)),
-        ('+ zstd decompression', lambda: (zstandard.decompress(c.data, c.uncompressed_size)
-                                          for c in _chunks(stream, summary))),
-        ('+ chunk CRC32', lambda: (zlib.crc32(zstandard.decompress(c.data, c.uncompressed_size))
-                                   for c in _chunks(stream, summary))),
+        ('+ decompression', lambda: map(_decompress, _chunks(stream, summary))),
+        ('+ chunk CRC32', lambda: (zlib.crc32(_decompress(c)) for c in _chunks(stream, summary))),
         ("+ mcap record parsing (breakup_chunk, bag.py's order)", messages),
         ("  (mcap's iter_messages, log-time heap, instead)", heap),
         ('+ mcap_ros2 CDR decoding', decoded),
@@ -176,6 +197,8 @@ def main():
     parser.add_argument('--precision', nargs='+', default=['bf16', 'fp32'],
                         choices=('bf16', 'fp32'))
     parser.add_argument('--batch-size', type=int, default=64)
+    parser.add_argument('--bags', type=int, default=4,
+                        help='the frames again as this many bags, scored by worker processes')
     parser.add_argument('--tokens', choices=('random', 'quantized'), default='random',
                         help='random float32 (like real activations) or 1/16 levels')
     parser.add_argument('--threads', type=int, default=0,
@@ -186,6 +209,8 @@ def main():
     parser.add_argument('--read-split', action='store_true',
                         help='also print the CPU time of each reading stage')
     args = parser.parse_args()
+    # The verb's torch threads from the start, so that reading pads with the same pool
+    torch.set_num_threads(args.threads or max(1, (os.cpu_count() or 2) - 1))
     torch.manual_seed(0)
     tuned = keep_freed_memory()  # as the verb does, so that all figures share the allocator
     model = build_model(ModelConfig(d=D, n_modes=N_MODES, n_members=4)).eval()
@@ -199,8 +224,10 @@ def main():
             path = tmp / f'tokens_{compression}'
             started = time.perf_counter()
             write_bag(path, args.frames, args.tokens == 'quantized', compression=compression)
+            parts = write_bags(path, args.frames, args.bags, quantized=args.tokens == 'quantized',
+                               compression=compression)
             size_mb = sum(f.stat().st_size for f in path.glob('*.mcap')) / 1e6
-            print(f'[{compression}] bag {size_mb:.0f} MB (written in '
+            print(f'[{compression}] bag {size_mb:.0f} MB, and as {args.bags} bags (written in '
                   f'{time.perf_counter() - started:.0f} s)')
             if args.read_split:
                 load = os.getloadavg()[0]
@@ -209,23 +236,31 @@ def main():
                           'frame')
                 print(f'  (least of 3 runs each; load average {load:.1f} before)')
             load = os.getloadavg()[0]
-            read, cpu_per_frame = time_read(path, args.batch_size)
+            pad = args.precision[0]
+            read, cpu_per_frame = time_read(path, args.batch_size,
+                                            torch.bfloat16 if pad == 'bf16' else torch.float32)
             print(f'[{compression}] read: {read:7.0f} frames/s ({1e3 * cpu_per_frame:.2f} CPU ms '
-                  'per frame; bag reading, validation, padding, one thread; load average '
-                  f'{load:.1f} before)')
+                  f'per frame; bag reading, validation, padding to {pad}, one thread; load '
+                  f'average {load:.1f} before)')
             for precision in args.precision:
                 load = os.getloadavg()[0]
-                verb, cpu_per_frame = time_verb(tmp / 'rm.safetensors', path,
+                verb, cpu_per_frame = time_verb(tmp / 'rm.safetensors', [path],
                                                 tmp / f'out_{compression}_{precision}',
                                                 precision, args.batch_size, args.threads)
-                line = (f'[{compression}] {precision}: score {verb:7.0f} frames/s '
-                        f'({1e3 * cpu_per_frame:.2f} CPU ms per frame)')
+                many, many_cpu = time_verb(tmp / 'rm.safetensors', parts,
+                                           tmp / f'out_{compression}_{precision}_bags',
+                                           precision, args.batch_size, args.threads)
+                line = (f'[{compression}] {precision}: score 1 bag {verb:5.0f} frames/s '
+                        f'({1e3 * cpu_per_frame:.2f} CPU ms a frame), {args.bags} bags '
+                        f'{many:5.0f} ({1e3 * many_cpu:.2f})')
                 if k == 0:  # the model does not depend on the bag's compression
                     model_only = time_model(model, path, precision, args.batch_size,
                                             torch.get_num_threads())
                     line += f'   model only {model_only:7.0f} frames/s'
                 print(f'{line}   (batch {args.batch_size}, {torch.get_num_threads()} torch '
                       f'threads, load average {load:.1f} before)')
+            for part in [path, *parts]:  # the next compression's bags need the disk
+                shutil.rmtree(part)
 
 
 if __name__ == '__main__':

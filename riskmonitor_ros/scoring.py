@@ -10,7 +10,11 @@ from concurrent.futures import ThreadPoolExecutor
 import csv
 from dataclasses import dataclass
 import itertools
+import multiprocessing
 from pathlib import Path
+import sys
+import time
+import warnings
 
 import numpy as np
 import torch
@@ -18,6 +22,11 @@ import torch
 from riskmonitor_ros import bag, brake, dataset, metrics, training
 from riskmonitor_ros.model import predict_risk
 from riskmonitor_ros.brake import SEQUENCE_GAP_S
+
+# The padder copies read-only message arrays into its buffers (torch.from_numpy only as the
+# source of a copy_, never written): torch's warning about non-writable arrays does not apply.
+warnings.filterwarnings('ignore', message='The given NumPy array is not writable',
+                        category=UserWarning, module=__name__)
 
 RISK_TOPIC = '/riskmonitor/risk'  # the names of the node's outputs, so viewers line them up
 BRAKE_TOPIC = '/riskmonitor/brake'
@@ -59,7 +68,7 @@ class _Batch:
     """Frames padded for one forward pass."""
 
     plan_token: np.ndarray  # (B, d)
-    motion_tokens: np.ndarray  # (B, A, N_m, d), a view of a buffer the batcher reuses
+    motion_tokens: torch.Tensor  # (B, A, N_m, d) of the scoring dtype, in a reused buffer
     n_agents: np.ndarray  # (B,) int64
     collision_loss: np.ndarray  # (B,) float32, NaN without labels
     stamp_ns: np.ndarray  # (B,) int64
@@ -69,14 +78,16 @@ class _Padder:
     """Pad frames into a batch buffer as they are read, while their tokens are still in cache.
 
     Copying each frame at once instead of stacking a batch of 64 frames read before (20 MB at
-    N_a 50, out of cache by then) saves about 50 us of CPU a frame. Rows hold `capacity` agents,
-    the most of any frame so far; a batch whose frames all have fewer is compacted at the end.
-    Two float32 buffers are used in turn: one is filled while the other is scored.
+    N_a 50, out of cache by then) saves about 50 us of CPU a frame. The buffer has the model's
+    dtype, so for bf16 the conversion happens in this one copy, on the reading thread, instead
+    of in a second pass over the batch. Rows hold `capacity` agents, the most of any frame so
+    far; a batch whose frames all have fewer is compacted at the end. Two buffers are used in
+    turn: one is filled while the other is scored.
     """
 
-    def __init__(self, batch_size):
+    def __init__(self, batch_size, dtype=torch.float32):
         self._batch_size = batch_size
-        self._buffers = [np.zeros(0, np.float32), np.zeros(0, np.float32)]
+        self._buffers = [torch.zeros(0, dtype=dtype), torch.zeros(0, dtype=dtype)]
         self._turn = 0
         self._capacity = 0
         self._rows = None  # (batch_size, capacity, N_m, d) view of the buffer being filled
@@ -85,10 +96,11 @@ class _Padder:
     def _layout(self, capacity, mode_shape):
         """Make the buffer being filled hold rows of `capacity` agents, keeping filled rows."""
         size = self._batch_size * capacity * int(np.prod(mode_shape))
-        filled = self._rows[:self._count].copy() if self._count else None
-        if self._buffers[self._turn].size < size:
-            self._buffers[self._turn] = np.zeros(size, np.float32)
-        rows = self._buffers[self._turn][:size].reshape(self._batch_size, capacity, *mode_shape)
+        filled = self._rows[:self._count].clone() if self._count else None
+        buffer = self._buffers[self._turn]
+        if buffer.numel() < size:
+            buffer = self._buffers[self._turn] = torch.zeros(size, dtype=buffer.dtype)
+        rows = buffer[:size].view(self._batch_size, capacity, *mode_shape)
         if filled is not None:  # rows already filled move to the wider layout
             rows[:self._count, :self._capacity] = filled
             rows[:self._count, self._capacity:] = 0.0
@@ -100,7 +112,7 @@ class _Padder:
         if self._rows is None or n_agents > self._capacity:
             self._layout(max(n_agents, self._capacity), motion.shape[1:])
         row = self._rows[self._count]
-        row[:n_agents] = motion
+        row[:n_agents].copy_(torch.from_numpy(motion))
         row[n_agents:] = 0.0
         self._count += 1
         self._a_max = max(self._a_max, n_agents)
@@ -110,28 +122,29 @@ class _Padder:
         count, a_max, rows = self._count, self._a_max, self._rows
         out = rows[:count]
         if a_max < self._capacity:  # compact: each row moves towards the buffer's start
-            out = rows.reshape(-1)[:count * rows[0, :a_max].size].reshape(
+            out = rows.view(-1)[:count * rows[0, :a_max].numel()].view(
                 count, a_max, *rows.shape[2:])
             for i in range(1, count):
-                out[i] = rows[i, :a_max]  # numpy copies overlapping memory correctly
+                out[i] = rows[i, :a_max].clone()  # source and target rows may overlap
         self._turn ^= 1
         self._count = self._a_max = 0
         self._layout(self._capacity, rows.shape[2:])
         return out
 
 
-def read_batches(path, d, n_modes, batch_size, allow_truncated=False, report=None):
+def read_batches(path, d, n_modes, batch_size, allow_truncated=False, report=None,
+                 dtype=torch.float32):
     """Yield padded batches of a bag's frames, validated against d and N_m.
 
     A bag without a collision-loss topic is read unlabelled (collision loss NaN). A batch's
-    motion tokens live in a buffer that is refilled two batches later.
+    motion tokens (of `dtype`) live in a buffer that is refilled two batches later.
     """
     info = bag.read_info(path, allow_truncated=allow_truncated)
     d, n_modes = dataset.bag_geometry(info, path, d, n_modes)
     labelled = bag.COLLISION_LOSS_TOPIC in info.topics
     topics = bag.TOKEN_TOPICS if labelled else (bag.PLAN_TOKEN_TOPIC, bag.MOTION_TOKENS_TOPIC)
     frames = bag.iter_frames(path, topics, allow_truncated=allow_truncated, report=report)
-    padder = _Padder(batch_size)
+    padder = _Padder(batch_size, dtype)
     while True:
         plans, n_agents, losses, stamps = [], [], [], []
         for frame in itertools.islice(frames, batch_size):
@@ -147,13 +160,25 @@ def read_batches(path, d, n_modes, batch_size, allow_truncated=False, report=Non
                      np.asarray(losses, np.float32), np.asarray(stamps, np.int64))
 
 
+# The GIL hand-over interval while the reader thread runs beside the model. The reader is
+# Python (mcap records, CDR) most of the time; at Python's default of 5 ms the model thread
+# waits up to that long for the GIL between two torch ops. 1 ms gave 10 to 15 % more frames/s
+# (benchmarks/bench_score.py, lz4, bf16, idle machine); 0.2 ms was no better.
+SWITCH_INTERVAL_S = 0.001
+
+
 def _prefetch(iterator):
     """Yield the items of iterator while a worker thread produces the next one (one ahead)."""
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        future = pool.submit(next, iterator, None)
-        while (item := future.result()) is not None:
+    default = sys.getswitchinterval()
+    sys.setswitchinterval(min(default, SWITCH_INTERVAL_S))
+    try:
+        with ThreadPoolExecutor(max_workers=1) as pool:
             future = pool.submit(next, iterator, None)
-            yield item
+            while (item := future.result()) is not None:
+                future = pool.submit(next, iterator, None)
+                yield item
+    finally:
+        sys.setswitchinterval(default)
 
 
 def brake_decisions(risk, stamp_ns, sequence, settings):
@@ -166,32 +191,34 @@ def brake_decisions(risk, stamp_ns, sequence, settings):
     return decisions
 
 
-def _predict(model, batch, precision, device):
+def _predict(model, batch, device):
     """Return (risk (B,), member risks (E, B)) of a padded batch, inside the caller's autocast."""
-    dtype = torch.bfloat16 if precision == 'bf16' else torch.float32
     plan = torch.from_numpy(batch.plan_token).to(device)
-    motion = torch.from_numpy(batch.motion_tokens).to(device, dtype)  # bf16: converted once
+    motion = batch.motion_tokens.to(device)
     mask = torch.from_numpy(np.arange(motion.shape[1]) < batch.n_agents[:, None]).to(device)
     risk, members = predict_risk(model, plan, motion, mask)
     return risk.cpu().numpy(), members.cpu().numpy()
 
 
 def score_bag(model, path, settings, batch_size=64, precision='fp32', device='cpu',
-              sequence_gap_s=SEQUENCE_GAP_S, allow_truncated=False, progress=None):
+              sequence_gap_s=SEQUENCE_GAP_S, allow_truncated=False, progress=None,
+              prefetch=True):
     """Score every frame of a bag and run the brake policy over it; return BagScores.
 
     precision is 'fp32' (the node's arithmetic) or 'bf16' (autocast; risks differ by ~1e-3).
+    prefetch reads the next batch on a worker thread while the model scores this one; without
+    it, reading and scoring take turns on one thread (a worker process of score_bags).
     """
     report = bag.ReadReport()
     parts = []
     batches = read_batches(path, model.cfg.d, model.cfg.n_modes, batch_size, allow_truncated,
-                           report)
+                           report, torch.bfloat16 if precision == 'bf16' else torch.float32)
     # One autocast context for the whole bag: its cache keeps the bf16 copies of the weights
     # over the batches instead of converting them for every batch (5 to 10 % of the model's
     # time at N_a 50); the arithmetic is the same.
     with training.autocast(precision, device):
-        for batch in _prefetch(batches):
-            risk, members = _predict(model, batch, precision, device)
+        for batch in _prefetch(batches) if prefetch else batches:
+            risk, members = _predict(model, batch, device)
             parts.append((batch.stamp_ns, batch.n_agents, batch.collision_loss, risk, members))
             if progress is not None:
                 progress.update(len(risk))
@@ -202,6 +229,67 @@ def score_bag(model, path, settings, batch_size=64, precision='fp32', device='cp
     sequence = dataset.sequence_ids(stamp_ns, sequence_gap_s)
     return BagScores(Path(path), stamp_ns, sequence, n_agents, loss, risk, members,
                      brake_decisions(risk, stamp_ns, sequence, settings), report)
+
+
+class _Counter:
+    """A progress bar's update() on a counter shared with the worker processes."""
+
+    def __init__(self, value):
+        self._value = value
+
+    def update(self, n):
+        with self._value.get_lock():
+            self._value.value += n
+
+
+_WORKER = {}  # the model and the frame counter of a worker process of score_bags
+
+
+def _init_worker(model, counter):
+    torch.set_num_threads(1)  # one core each: the workers are the parallelism
+    _WORKER.update(model=model, progress=_Counter(counter))
+
+
+def _score_in_worker(path, kwargs):
+    return score_bag(_WORKER['model'], path, progress=_WORKER['progress'], prefetch=False,
+                     **kwargs)
+
+
+def score_bags(model, paths, settings, batch_size=64, precision='fp32', device='cpu',
+               sequence_gap_s=SEQUENCE_GAP_S, allow_truncated=False, progress=None, workers=1):
+    """Score several bags, each with score_bag; return their BagScores in the order given.
+
+    With workers > 1 (CPU only) the bags are shared among that many forked processes, each
+    reading and scoring whole bags on one core, the largest bags first. A bag's results do not
+    depend on the others, so they equal score_bag's one by one. On 2 cores this beats one
+    process whose reader thread and model thread share the GIL (see README, Offline scoring).
+    """
+    kwargs = dict(settings=settings, batch_size=batch_size, precision=precision, device=device,
+                  sequence_gap_s=sequence_gap_s, allow_truncated=allow_truncated)
+    paths = [Path(p) for p in paths]
+    workers = min(workers, len(paths)) if torch.device(device).type == 'cpu' else 1
+    if workers <= 1:
+        return [score_bag(model, p, progress=progress, **kwargs) for p in paths]
+    sizes = [sum(f.stat().st_size for f in bag.read_info(p, True).mcap_paths) for p in paths]
+    context = multiprocessing.get_context('fork')  # the workers inherit the loaded model
+    counter = context.Value('q', 0)
+    with context.Pool(workers, _init_worker, (model, counter)) as pool:
+        pending = {i: pool.apply_async(_score_in_worker, (paths[i], kwargs))
+                   for i in sorted(range(len(paths)), key=lambda i: -sizes[i])}
+        shown = 0
+        while not all(r.ready() for r in pending.values()):
+            time.sleep(0.1)
+            shown = _show(progress, counter, shown)
+        results = [pending[i].get() for i in range(len(paths))]  # a worker's error is raised
+        _show(progress, counter, shown)
+    return results
+
+
+def _show(progress, counter, shown):
+    """Move the progress bar to the workers' frame count; return the count shown."""
+    if progress is not None and counter.value > shown:
+        progress.update(counter.value - shown)
+    return max(shown, counter.value)
 
 
 def _stats(risk, braked, onsets, sequences):

@@ -194,8 +194,8 @@ def test_batches_are_the_frames_zero_padded(tmp_path):
             expected = np.zeros((len(chunk), max(len(m) for m in motions), 6, D), np.float32)
             for row, motion in zip(expected, motions):
                 row[:len(motion)] = motion
-            np.testing.assert_array_equal(batch.motion_tokens, expected)
-            assert batch.motion_tokens.flags.c_contiguous
+            np.testing.assert_array_equal(batch.motion_tokens.numpy(), expected)
+            assert batch.motion_tokens.is_contiguous()
             np.testing.assert_array_equal(batch.n_agents, [len(m) for m in motions])
             np.testing.assert_array_equal(batch.plan_token, np.concatenate(
                 [f.tensors[bag.PLAN_TOKEN_TOPIC] for f in chunk]))
@@ -205,3 +205,36 @@ def test_batches_are_the_frames_zero_padded(tmp_path):
 
 def test_freed_memory_is_kept_with_glibc():
     assert keep_freed_memory() == (platform.libc_ver()[0] == 'glibc')
+
+
+class _Progress:
+    def __init__(self):
+        self.n = 0
+
+    def update(self, n):
+        self.n += n
+
+
+def test_worker_processes_give_the_one_process_results_in_bag_order(files, tmp_path):
+    model, record = load_checkpoint(files / 'rm.safetensors')
+    settings = brake.BrakeSettings(threshold=0.45)
+    paths = [files / 'unlabelled', files / 'drives', files / 'unlabelled']
+    one = scoring.score_bags(model, paths, settings, 16, 'fp32', workers=1)
+    progress = _Progress()
+    two = scoring.score_bags(model, paths, settings, 16, 'fp32', progress=progress, workers=2)
+    assert [r.path for r in two] == paths
+    for a, b in zip(one, two):
+        for field in ('stamp_ns', 'sequence', 'n_agents', 'risk', 'member_risk', 'brake'):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+        np.testing.assert_array_equal(a.collision_loss, b.collision_loss)  # NaN where unlabelled
+        assert a.report.frames == b.report.frames == a.risk.size
+    assert progress.n == sum(r.risk.size for r in one)
+
+
+def test_a_bad_bag_in_a_worker_is_one_line_naming_it(files, tmp_path, capsys):
+    garbage = tmp_path / 'garbage.mcap'
+    garbage.write_bytes(b'not an mcap file at all' * 100)
+    assert main(['score', str(files / 'rm.safetensors'), str(files / 'drives'), str(garbage),
+                 '--out', str(tmp_path / 'o'), '--workers', '2', '--quiet']) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'garbage.mcap' in err[0], err

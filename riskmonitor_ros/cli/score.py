@@ -56,6 +56,9 @@ def add_arguments(parser):
                         help='frames per forward pass')
     parser.add_argument('--threads', type=int, default=0,
                         help='torch CPU threads, 0 = one per core less the bag reader\'s')
+    parser.add_argument('--workers', type=int, default=0, metavar='N',
+                        help='processes that score whole bags side by side, one core each; '
+                             '0 = one per core when there are several bags (CPU only)')
     parser.add_argument('--device', default='cpu', help='torch device, e.g. cpu or cuda')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     add_truncated_argument(parser)
@@ -134,15 +137,15 @@ def main(args):
     precision = training.resolve_precision(args.precision, args.device)
     total = sum(bag.read_info(p, True).message_counts.get(bag.PLAN_TOKEN_TOPIC, 0)
                 for p in args.bags)
+    workers = args.workers or (os.cpu_count() or 1)
     started = time.monotonic()
-    results = []
     with tqdm(total=total, desc='score', unit='frame', disable=args.quiet,
               leave=False) as progress:
-        for path in args.bags:
-            results.append(scoring.score_bag(
-                model, path, settings, args.batch_size, precision, args.device,
-                args.sequence_gap_s, args.allow_truncated, progress))
-            warn_read_report(path, results[-1].report)
+        results = scoring.score_bags(model, args.bags, settings, args.batch_size, precision,
+                                     args.device, args.sequence_gap_s, args.allow_truncated,
+                                     progress, workers)
+    for path, result in zip(args.bags, results):
+        warn_read_report(path, result.report)
     elapsed_s = time.monotonic() - started
     args.out.mkdir(parents=True, exist_ok=True)
     names = bag_names(results)
