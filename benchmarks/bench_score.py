@@ -45,7 +45,7 @@ from riskmonitor_ros import bag, dataset, scoring, tokens, training
 from riskmonitor_ros.checkpoint import save_checkpoint
 from riskmonitor_ros.allocator import keep_freed_memory
 from riskmonitor_ros.cli.main import main as cli_main
-from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
+from riskmonitor_ros.model import build_model, inference_model, ModelConfig, predict_risk
 
 D, N_MODES, N_AGENTS = 256, 6, 50
 
@@ -107,11 +107,11 @@ def time_model(model, bag_path, precision, batch_size, threads):
     batches = [(torch.from_numpy(b.plan_token), b.motion_tokens.clone(),
                 torch.ones(b.motion_tokens.shape[:2], dtype=torch.bool))
                for b in scoring.read_batches(bag_path, D, N_MODES, batch_size, dtype=dtype)]
-    with training.autocast(precision, 'cpu'):
-        predict_risk(model, *batches[0])  # warm-up
-        start = time.perf_counter()
-        for plan, motion, mask in batches:
-            predict_risk(model, plan, motion, mask)
+    model = inference_model(model, precision)  # as score_bag does
+    predict_risk(model, batches[0][0].to(dtype), *batches[0][1:])  # warm-up
+    start = time.perf_counter()
+    for plan, motion, mask in batches:
+        predict_risk(model, plan.to(dtype), motion, mask)
     return sum(len(b[0]) for b in batches) / (time.perf_counter() - start)
 
 

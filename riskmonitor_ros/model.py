@@ -4,6 +4,7 @@ Every weight carries a leading member axis E, so the N members of the bagging en
 trained together (each on its own bag) and evaluated together with batched matmuls instead of
 a Python loop over members. Shapes: E members, B frames, A agents (padded), N_m modes, d width.
 """
+import copy
 from dataclasses import asdict, dataclass, fields
 import math
 
@@ -216,6 +217,19 @@ def broadcast_members(n_members, plan_token, motion_tokens, agent_mask):
             agent_mask.expand(n_members, *agent_mask.shape))
 
 
+def inference_model(model, precision):
+    """Return the model for inference in 'fp32' (itself) or 'bf16' (a copy cast to bfloat16).
+
+    bf16 casts the weights once, where autocast would cast them for every call and keep layer
+    norms in fp32: the node and offline scoring both run this, so their arithmetic is the same.
+    """
+    if precision == 'fp32':
+        return model
+    if precision != 'bf16':
+        raise ValueError(f"precision must be 'bf16' or 'fp32', got {precision!r}")
+    return copy.deepcopy(model).to(torch.bfloat16)
+
+
 @torch.no_grad()
 def predict_risk(model, plan_token, motion_tokens, agent_mask):
     """Return (ensemble risk (B,), member risks (E, B)) for shared inputs, in eval mode."""
@@ -226,5 +240,5 @@ def predict_risk(model, plan_token, motion_tokens, agent_mask):
                                           agent_mask))
     finally:
         model.train(was_training)
-    member_risk = torch.sigmoid(logits.float())
+    member_risk = torch.sigmoid(logits.float())  # the members' mean in fp32 at any precision
     return member_risk.mean(dim=0), member_risk

@@ -1,6 +1,7 @@
 """Score one planner frame with a checkpoint's ensemble: all members in one batched pass.
 
-In bf16 the weights are cast once at load, not per call as autocast does: for a single frame
+In bf16 the weights are cast once at load (model.inference_model), not per call as autocast
+does: for a single frame
 autocast's weight casts cost more than its faster GEMMs save (N_a 50: 2.0 ms a frame with
 bf16 weights, 2.7 fp32, 3.6 autocast; N_a 300: 3.7, 11.4 and 7.0 ms; one thread, AMX CPU).
 Risks move by about 1e-4 against fp32.
@@ -11,7 +12,7 @@ import numpy as np
 import torch
 
 from riskmonitor_ros.checkpoint import load_checkpoint
-from riskmonitor_ros.model import predict_risk
+from riskmonitor_ros.model import inference_model, predict_risk
 from riskmonitor_ros.training import resolve_precision
 
 PRECISIONS = ('auto', 'bf16', 'fp32')
@@ -27,11 +28,11 @@ class RiskScorer:
             raise ValueError(f'precision must be one of {PRECISIONS}, got {precision!r}')
         if threads:
             torch.set_num_threads(int(threads))
-        self.model, self.record = load_checkpoint(checkpoint_path, device)
+        model, self.record = load_checkpoint(checkpoint_path, device)
         self.device = device
         self.precision = resolve_precision(precision, device)
         self._dtype = torch.bfloat16 if self.precision == 'bf16' else torch.float32
-        self.model.to(self._dtype)
+        self.model = inference_model(model, self.precision)
         self.path = Path(checkpoint_path)
         # torch initialises lazily: a few passes now keep the first real frames fast.
         for n_agents in (0, 8, 8):

@@ -19,8 +19,8 @@ import warnings
 import numpy as np
 import torch
 
-from riskmonitor_ros import bag, brake, dataset, metrics, training
-from riskmonitor_ros.model import predict_risk
+from riskmonitor_ros import bag, brake, dataset, metrics
+from riskmonitor_ros.model import inference_model, predict_risk
 from riskmonitor_ros.brake import SEQUENCE_GAP_S
 
 # The padder copies read-only message arrays into its buffers (torch.from_numpy only as the
@@ -192,9 +192,9 @@ def brake_decisions(risk, stamp_ns, sequence, settings):
 
 
 def _predict(model, batch, device):
-    """Return (risk (B,), member risks (E, B)) of a padded batch, inside the caller's autocast."""
-    plan = torch.from_numpy(batch.plan_token).to(device)
+    """Return (risk (B,), member risks (E, B)) of a padded batch, in the batch's dtype."""
     motion = batch.motion_tokens.to(device)
+    plan = torch.from_numpy(batch.plan_token).to(device, motion.dtype)
     mask = torch.from_numpy(np.arange(motion.shape[1]) < batch.n_agents[:, None]).to(device)
     risk, members = predict_risk(model, plan, motion, mask)
     return risk.cpu().numpy(), members.cpu().numpy()
@@ -205,7 +205,7 @@ def score_bag(model, path, settings, batch_size=64, precision='fp32', device='cp
               prefetch=True):
     """Score every frame of a bag and run the brake policy over it; return BagScores.
 
-    precision is 'fp32' (the node's arithmetic) or 'bf16' (autocast; risks differ by ~1e-3).
+    precision is 'fp32' or 'bf16' (model.inference_model, as the node: weights cast once).
     prefetch reads the next batch on a worker thread while the model scores this one; without
     it, reading and scoring take turns on one thread (a worker process of score_bags).
     """
@@ -213,15 +213,12 @@ def score_bag(model, path, settings, batch_size=64, precision='fp32', device='cp
     parts = []
     batches = read_batches(path, model.cfg.d, model.cfg.n_modes, batch_size, allow_truncated,
                            report, torch.bfloat16 if precision == 'bf16' else torch.float32)
-    # One autocast context for the whole bag: its cache keeps the bf16 copies of the weights
-    # over the batches instead of converting them for every batch (5 to 10 % of the model's
-    # time at N_a 50); the arithmetic is the same.
-    with training.autocast(precision, device):
-        for batch in _prefetch(batches) if prefetch else batches:
-            risk, members = _predict(model, batch, device)
-            parts.append((batch.stamp_ns, batch.n_agents, batch.collision_loss, risk, members))
-            if progress is not None:
-                progress.update(len(risk))
+    model = inference_model(model, precision)
+    for batch in _prefetch(batches) if prefetch else batches:
+        risk, members = _predict(model, batch, device)
+        parts.append((batch.stamp_ns, batch.n_agents, batch.collision_loss, risk, members))
+        if progress is not None:
+            progress.update(len(risk))
     if not parts:
         raise bag.BagError(f'{path}: no complete token frames (plan token and motion tokens '
                            'with one stamp)')

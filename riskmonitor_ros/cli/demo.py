@@ -21,6 +21,10 @@ from riskmonitor_ros.cli import args as argtypes
 
 HELP = 'Run the node on the bundled sample bags over real ROS topics and report.'
 QUEUE_DEPTH = 200
+# Largest risk difference between the node (one frame a pass) and offline scoring (batches of
+# 64) that counts as agreement. In bf16, a GEMM of another shape can round an intermediate
+# activation one bf16 step the other way: 2e-4 on one of the sample bags' 663 frames.
+RISK_TOLERANCE = {'fp32': 1e-4, 'bf16': 2e-3}
 
 
 def add_arguments(parser):
@@ -121,6 +125,7 @@ def main(args):
     from riskmonitor_ros.cli import score as score_verb
     from riskmonitor_ros.checkpoint import load_checkpoint
     from riskmonitor_ros.replay import Player, PlaySettings
+    from riskmonitor_ros.training import resolve_precision
 
     started = time.monotonic()
     paths = args.bags or resources.sample_bags()
@@ -133,9 +138,11 @@ def main(args):
     args.out.mkdir(parents=True, exist_ok=True)
     print(f'demo: {len(paths)} bags, checkpoint {Path(checkpoint).name} '
           f'({record.config.model} x{record.config.n_members}), ROS domain {domain}')
-    # The reference pass gives stamps, labels and sequences of every frame (no model here).
+    # The reference pass gives stamps, labels and sequences of every frame, and the offline
+    # risks at the node's precision (its default, auto), to compare the node's with.
     settings = BrakeSettings(threshold=record.threshold)
-    reference = [scoring.score_bag(model, p, settings) for p in paths]
+    precision = resolve_precision('auto', 'cpu')
+    reference = [scoring.score_bag(model, p, settings, precision=precision) for p in paths]
     expected = sum(r.stamp_ns.size for r in reference)
 
     node_proc, node_log = _start_node(checkpoint, env, args.out / 'node.log')
@@ -206,6 +213,7 @@ def main(args):
                   'p50': float(np.percentile(latency, 50)),
                   'p99': float(np.percentile(latency, 99))},
               'max_abs_diff_node_vs_offline': agree, 'brake_mismatches': brake_mismatch,
+              'precision': precision, 'risk_tolerance': RISK_TOLERANCE[precision],
               'node_counters': collector.node_counters,
               'summary': summary['all'],
               'plots': [str(p) for p in plot_paths],
@@ -235,7 +243,7 @@ def main(args):
               f'domain {domain}? (see {args.out / "node.log"})', file=sys.stderr)
     print(f'plots: {", ".join(str(p) for p in plot_paths)}')
     print(f'report: {args.out / "report.json"} ({report["seconds"]:.0f} s)')
-    if missing or agree > 1e-4 or brake_mismatch:
+    if missing or agree > RISK_TOLERANCE[precision] or brake_mismatch:
         print(f'demo failed: {missing} frames not scored by the node, risk difference '
               f'{agree:.1e}, {brake_mismatch} brake decisions differ', file=sys.stderr)
         return 1
