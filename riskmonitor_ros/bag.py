@@ -446,7 +446,16 @@ def _iter_linear(stream, topics):
                 yield schemas.get(channel.schema_id), channel, record
 
 
-def _iter_indexed(stream, reader, summary, topics):
+def ordered_chunks(summary):
+    """Return the chunk indexes of an MCAP summary in file order if they follow each other in
+    time (as every recorder writes them), else None."""
+    chunks = sorted(summary.chunk_indexes, key=attrgetter('chunk_start_offset'))
+    if any(b.message_start_time < a.message_end_time for a, b in zip(chunks, chunks[1:])):
+        return None
+    return chunks
+
+
+def _iter_indexed(stream, reader, summary, topics, chunk_range=None):
     """Yield (schema, channel, message) of a file with chunk indexes in log-time order.
 
     mcap's iter_messages orders messages through a heap of Python objects: 20 to 30 us of CPU
@@ -454,12 +463,17 @@ def _iter_indexed(stream, reader, summary, topics):
     --read-split). Chunks that follow each other in time in file order, as every recorder
     writes them, are read one by one with mcap's chunk API instead and sorted by log time
     inside each (a stable sort): the same order, log time first, then file position. Other
-    files go through iter_messages.
+    files go through iter_messages. chunk_range (a slice of the chunks in file order, for
+    time-ordered chunks only) reads a part of the file (bag_parts).
     """
-    chunks = sorted(summary.chunk_indexes, key=attrgetter('chunk_start_offset'))
-    if any(b.message_start_time < a.message_end_time for a, b in zip(chunks, chunks[1:])):
+    chunks = ordered_chunks(summary)
+    if chunks is None:
+        if chunk_range is not None:
+            raise ValueError('chunk ranges need chunks in time order')
         yield from reader.iter_messages(topics=topics, log_time_order=True)
         return
+    if chunk_range is not None:
+        chunks = chunks[chunk_range]
     # channel id -> wanted; a message of a channel the summary lacks is a KeyError, as in mcap
     keep = {cid: topics is None or channel.topic in topics
             for cid, channel in summary.channels.items()}
@@ -476,7 +490,7 @@ def _iter_indexed(stream, reader, summary, topics):
             yield summary.schemas.get(channel.schema_id), channel, message
 
 
-def _iter_file(path, topics, allow_truncated, report):
+def _iter_file(path, topics, allow_truncated, report, chunk_range=None):
     with open(path, 'rb') as stream:
         complete = _has_footer(stream, path)
         try:
@@ -484,8 +498,10 @@ def _iter_file(path, topics, allow_truncated, report):
                 reader = make_reader(stream, validate_crcs=True)
                 summary = reader.get_summary()
                 if summary is not None and summary.chunk_indexes:
-                    yield from _iter_indexed(stream, reader, summary, topics)
+                    yield from _iter_indexed(stream, reader, summary, topics, chunk_range)
                     return
+            if chunk_range is not None:
+                raise ValueError(f'{path}: chunk ranges need an indexed MCAP file')
             size = stream.seek(0, os.SEEK_END)
             stream.seek(0)
             yield from _iter_linear(stream, topics)
@@ -502,20 +518,27 @@ def _iter_file(path, topics, allow_truncated, report):
             report.truncated, report.truncation_error = True, error
 
 
-def _iter_records(path, topics, allow_truncated, report):
-    """Yield (mcap path, schema, channel, message) of every MCAP file of a bag."""
+def _iter_records(path, topics, allow_truncated, report, chunk_range=None):
+    """Yield (mcap path, schema, channel, message) of every MCAP file of a bag.
+
+    chunk_range: only those chunks of a bag of one indexed MCAP file (bag_parts).
+    """
     topics = None if topics is None else ([topics] if isinstance(topics, str) else list(topics))
-    for mcap_path in _resolve(path)[1]:
-        for schema, channel, message in _iter_file(mcap_path, topics, allow_truncated, report):
+    mcap_paths = _resolve(path)[1]
+    if chunk_range is not None and len(mcap_paths) != 1:
+        raise ValueError(f'{path}: chunk ranges need a bag of one MCAP file')
+    for mcap_path in mcap_paths:
+        for schema, channel, message in _iter_file(mcap_path, topics, allow_truncated, report,
+                                                   chunk_range):
             report.messages += 1
             yield mcap_path, schema, channel, message
 
 
-def _iter_messages(path, topics, allow_truncated, report):
+def _iter_messages(path, topics, allow_truncated, report, chunk_range=None):
     """Yield (mcap path, (topic, msg_type, log time, decoded)) of a bag."""
     factory, decoders = DecoderFactory(), {}
     for mcap_path, schema, channel, message in _iter_records(path, topics, allow_truncated,
-                                                             report):
+                                                             report, chunk_range):
         key = (mcap_path, channel.id)
         if key not in decoders:
             decoders[key] = factory.decoder_for(channel.message_encoding, schema)
@@ -559,11 +582,13 @@ def iter_raw(path, topics=None, *, allow_truncated=False, report=None):
                          channel.metadata.get('offered_qos_profiles', ''))
 
 
-def group_frames(path, messages, topics, require, report):
+def group_frames(path, messages, topics, require, report, leftovers=None):
     """Yield a Frame per header stamp from (mcap path, topic, Image message) tuples.
 
-    A frame is emitted as soon as all `require` topics of its stamp have arrived; frames still
-    incomplete at the end are counted in the report.
+    A frame is emitted as soon as all `require` topics of its stamp have arrived (a topic met
+    twice before keeps its later message); frames still incomplete at the end are counted in
+    the report. With a `leftovers` list (reading a part of a bag, bag_parts), they are appended
+    to it instead, as (stamp, [(topic, array, frames emitted before it, message number)]).
     """
     topics = [topics] if isinstance(topics, str) else list(topics)
     require = set(topics if require is None else require)
@@ -571,7 +596,9 @@ def group_frames(path, messages, topics, require, report):
         raise ValueError(f'require {sorted(require - set(topics))} not in topics {topics}')
     pending: dict[int, dict[str, np.ndarray]] = {}
     emitted: dict[int, None] = {}  # recently completed stamps, to drop late optional topics
-    for mcap_path, topic, msg in messages:
+    history: dict[int, list] = {}  # with leftovers: the pending stamps' messages in order
+    count = 0  # frames emitted by this call
+    for number, (mcap_path, topic, msg) in enumerate(messages):
         try:
             stamp = tokens.stamp_to_ns(msg.header.stamp)
             array = tokens.image_to_array(msg, topic)
@@ -581,34 +608,49 @@ def group_frames(path, messages, topics, require, report):
             continue
         frame = pending.setdefault(stamp, {})
         frame[topic] = array
+        if leftovers is not None:
+            history.setdefault(stamp, []).append((topic, array, count, number))
         if require <= frame.keys():
             del pending[stamp]
+            history.pop(stamp, None)
             emitted[stamp] = None
             if len(emitted) > MAX_PENDING_STAMPS:
                 del emitted[next(iter(emitted))]
             report.frames += 1
+            count += 1
             yield Frame(stamp, frame)
         elif len(pending) > MAX_PENDING_STAMPS:
             raise BagError(f'{path}: over {MAX_PENDING_STAMPS} stamps still wait for one of '
                            f'{sorted(require)}: not a token bag with all of them (pass '
                            'require= with the topics it has)')
-    for frame in pending.values():
+    if leftovers is not None:
+        leftovers.extend(history.items())
+        return
+    count_incomplete(report, pending.values(), require)
+
+
+def count_incomplete(report, frames, require):
+    """Count frames (dicts topic -> array) that lack some of `require` in the report."""
+    for frame in frames:
         report.incomplete_frames += 1
         for topic in require - frame.keys():
             report.missing[topic] = report.missing.get(topic, 0) + 1
 
 
 def iter_frames(path, topics=TOKEN_TOPICS, require=None, *, allow_truncated=False,
-                report: ReadReport | None = None):
-    """Yield a Frame per header stamp as soon as all required Image topics have arrived."""
+                report: ReadReport | None = None, chunk_range=None, leftovers=None):
+    """Yield a Frame per header stamp as soon as all required Image topics have arrived.
+
+    chunk_range and leftovers read a part of a bag (bag_parts): see group_frames.
+    """
     report = ReadReport() if report is None else report
     topics = [topics] if isinstance(topics, str) else list(topics)
 
     def images():
-        for mcap_path, (topic, msg_type, _, msg) in _iter_messages(path, topics,
-                                                                   allow_truncated, report):
+        for mcap_path, (topic, msg_type, _, msg) in _iter_messages(
+                path, topics, allow_truncated, report, chunk_range):
             if msg_type != IMAGE_TYPE:
                 raise BagError(f'{mcap_path}: topic {topic} is {msg_type}; frames are '
                                f'{IMAGE_TYPE} only')
             yield mcap_path, topic, msg
-    yield from group_frames(path, images(), topics, require, report)
+    yield from group_frames(path, images(), topics, require, report, leftovers)

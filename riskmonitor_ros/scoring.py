@@ -8,12 +8,11 @@ through which a brake held.
 """
 from concurrent.futures import ThreadPoolExecutor
 import csv
+import dataclasses
 from dataclasses import dataclass
 import itertools
-import multiprocessing
 from pathlib import Path
 import sys
-import time
 import warnings
 
 import numpy as np
@@ -132,18 +131,30 @@ class _Padder:
         return out
 
 
+def frame_topics(info):
+    """Return the topics a frame of a bag needs: the tokens, and the label if the bag has it."""
+    if bag.COLLISION_LOSS_TOPIC in info.topics:
+        return bag.TOKEN_TOPICS
+    return bag.PLAN_TOKEN_TOPIC, bag.MOTION_TOKENS_TOPIC
+
+
 def read_batches(path, d, n_modes, batch_size, allow_truncated=False, report=None,
-                 dtype=torch.float32):
+                 dtype=torch.float32, chunk_range=None, leftovers=None):
     """Yield padded batches of a bag's frames, validated against d and N_m.
 
     A bag without a collision-loss topic is read unlabelled (collision loss NaN). A batch's
     motion tokens (of `dtype`) live in a buffer that is refilled two batches later.
+    chunk_range and leftovers read a part of the bag (bag_parts).
     """
     info = bag.read_info(path, allow_truncated=allow_truncated)
     d, n_modes = dataset.bag_geometry(info, path, d, n_modes)
-    labelled = bag.COLLISION_LOSS_TOPIC in info.topics
-    topics = bag.TOKEN_TOPICS if labelled else (bag.PLAN_TOKEN_TOPIC, bag.MOTION_TOKENS_TOPIC)
-    frames = bag.iter_frames(path, topics, allow_truncated=allow_truncated, report=report)
+    frames = bag.iter_frames(path, frame_topics(info), allow_truncated=allow_truncated,
+                             report=report, chunk_range=chunk_range, leftovers=leftovers)
+    return batch_frames(path, frames, d, n_modes, batch_size, dtype)
+
+
+def batch_frames(path, frames, d, n_modes, batch_size, dtype=torch.float32):
+    """Yield padded batches of bag.Frame items, validated against d and N_m (read_batches)."""
     padder = _Padder(batch_size, dtype)
     while True:
         plans, n_agents, losses, stamps = [], [], [], []
@@ -200,93 +211,72 @@ def _predict(model, batch, device):
     return risk.cpu().numpy(), members.cpu().numpy()
 
 
-def score_bag(model, path, settings, batch_size=64, precision='fp32', device='cpu',
-              sequence_gap_s=SEQUENCE_GAP_S, allow_truncated=False, progress=None,
-              prefetch=True):
-    """Score every frame of a bag and run the brake policy over it; return BagScores.
+@dataclass
+class FrameScores:
+    """Per-frame model outputs of some frames, before the brake policy."""
+
+    stamp_ns: np.ndarray  # (F,) int64
+    n_agents: np.ndarray  # (F,) int64
+    collision_loss: np.ndarray  # (F,) float32
+    risk: np.ndarray  # (F,) float32
+    member_risk: np.ndarray  # (E, F) float32
+
+    @classmethod
+    def concatenate(cls, items, n_members):
+        """Join FrameScores (or tuples of their arrays) in order; none gives zero frames."""
+        columns = list(zip(*[dataclasses.astuple(i) if isinstance(i, cls) else i
+                             for i in items]))
+        if not columns:
+            return cls(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.float32),
+                       np.zeros(0, np.float32), np.zeros((n_members, 0), np.float32))
+        return cls(*(np.concatenate(c, axis=-1) for c in columns))
+
+
+def score_batches(model, batches, precision, device='cpu', progress=None, prefetch=True):
+    """Return the FrameScores of padded batches (read_batches, batch_frames).
 
     precision is 'fp32' or 'bf16' (model.inference_model, as the node: weights cast once).
     prefetch reads the next batch on a worker thread while the model scores this one; without
-    it, reading and scoring take turns on one thread (a worker process of score_bags).
+    it, reading and scoring take turns on one thread (a worker process of scoring_pool).
     """
-    report = bag.ReadReport()
-    parts = []
-    batches = read_batches(path, model.cfg.d, model.cfg.n_modes, batch_size, allow_truncated,
-                           report, torch.bfloat16 if precision == 'bf16' else torch.float32)
     model = inference_model(model, precision)
+    parts = []
     for batch in _prefetch(batches) if prefetch else batches:
         risk, members = _predict(model, batch, device)
         parts.append((batch.stamp_ns, batch.n_agents, batch.collision_loss, risk, members))
         if progress is not None:
             progress.update(len(risk))
-    if not parts:
+    return FrameScores.concatenate(parts, model.cfg.n_members)
+
+
+def dtype_of(precision):
+    """Return the torch dtype of a resolved precision."""
+    return torch.bfloat16 if precision == 'bf16' else torch.float32
+
+
+def score_bag(model, path, settings, batch_size=64, precision='fp32', device='cpu',
+              sequence_gap_s=SEQUENCE_GAP_S, allow_truncated=False, progress=None,
+              prefetch=True):
+    """Score every frame of a bag and run the brake policy over it; return BagScores.
+
+    precision and prefetch: see score_batches.
+    """
+    report = bag.ReadReport()
+    batches = read_batches(path, model.cfg.d, model.cfg.n_modes, batch_size, allow_truncated,
+                           report, dtype_of(precision))
+    frames = score_batches(model, batches, precision, device, progress, prefetch)
+    return with_brakes(path, frames, report, settings, sequence_gap_s)
+
+
+def with_brakes(path, frames, report, settings, sequence_gap_s=SEQUENCE_GAP_S):
+    """Return the BagScores of a bag's FrameScores in order: sequences and brake decisions."""
+    if not frames.risk.size:
         raise bag.BagError(f'{path}: no complete token frames (plan token and motion tokens '
                            'with one stamp)')
-    stamp_ns, n_agents, loss, risk, members = (np.concatenate(p, axis=-1) for p in zip(*parts))
-    sequence = dataset.sequence_ids(stamp_ns, sequence_gap_s)
-    return BagScores(Path(path), stamp_ns, sequence, n_agents, loss, risk, members,
-                     brake_decisions(risk, stamp_ns, sequence, settings), report)
-
-
-class _Counter:
-    """A progress bar's update() on a counter shared with the worker processes."""
-
-    def __init__(self, value):
-        self._value = value
-
-    def update(self, n):
-        with self._value.get_lock():
-            self._value.value += n
-
-
-_WORKER = {}  # the model and the frame counter of a worker process of score_bags
-
-
-def _init_worker(model, counter):
-    torch.set_num_threads(1)  # one core each: the workers are the parallelism
-    _WORKER.update(model=model, progress=_Counter(counter))
-
-
-def _score_in_worker(path, kwargs):
-    return score_bag(_WORKER['model'], path, progress=_WORKER['progress'], prefetch=False,
-                     **kwargs)
-
-
-def score_bags(model, paths, settings, batch_size=64, precision='fp32', device='cpu',
-               sequence_gap_s=SEQUENCE_GAP_S, allow_truncated=False, progress=None, workers=1):
-    """Score several bags, each with score_bag; return their BagScores in the order given.
-
-    With workers > 1 (CPU only) the bags are shared among that many forked processes, each
-    reading and scoring whole bags on one core, the largest bags first. A bag's results do not
-    depend on the others, so they equal score_bag's one by one. On 2 cores this beats one
-    process whose reader thread and model thread share the GIL (see README, Offline scoring).
-    """
-    kwargs = dict(settings=settings, batch_size=batch_size, precision=precision, device=device,
-                  sequence_gap_s=sequence_gap_s, allow_truncated=allow_truncated)
-    paths = [Path(p) for p in paths]
-    workers = min(workers, len(paths)) if torch.device(device).type == 'cpu' else 1
-    if workers <= 1:
-        return [score_bag(model, p, progress=progress, **kwargs) for p in paths]
-    sizes = [sum(f.stat().st_size for f in bag.read_info(p, True).mcap_paths) for p in paths]
-    context = multiprocessing.get_context('fork')  # the workers inherit the loaded model
-    counter = context.Value('q', 0)
-    with context.Pool(workers, _init_worker, (model, counter)) as pool:
-        pending = {i: pool.apply_async(_score_in_worker, (paths[i], kwargs))
-                   for i in sorted(range(len(paths)), key=lambda i: -sizes[i])}
-        shown = 0
-        while not all(r.ready() for r in pending.values()):
-            time.sleep(0.1)
-            shown = _show(progress, counter, shown)
-        results = [pending[i].get() for i in range(len(paths))]  # a worker's error is raised
-        _show(progress, counter, shown)
-    return results
-
-
-def _show(progress, counter, shown):
-    """Move the progress bar to the workers' frame count; return the count shown."""
-    if progress is not None and counter.value > shown:
-        progress.update(counter.value - shown)
-    return max(shown, counter.value)
+    sequence = dataset.sequence_ids(frames.stamp_ns, sequence_gap_s)
+    return BagScores(Path(path), frames.stamp_ns, sequence, frames.n_agents,
+                     frames.collision_loss, frames.risk, frames.member_risk,
+                     brake_decisions(frames.risk, frames.stamp_ns, sequence, settings), report)
 
 
 def _stats(risk, braked, onsets, sequences):

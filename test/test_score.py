@@ -8,7 +8,7 @@ from PIL import Image
 import pytest
 import torch
 
-from riskmonitor_ros import bag, brake, dataset, metrics, scoring, synthetic
+from riskmonitor_ros import bag, brake, dataset, metrics, scoring, scoring_pool, synthetic
 from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint
 from riskmonitor_ros.allocator import keep_freed_memory
 from riskmonitor_ros.cli.main import main
@@ -219,9 +219,9 @@ def test_worker_processes_give_the_one_process_results_in_bag_order(files, tmp_p
     model, record = load_checkpoint(files / 'rm.safetensors')
     settings = brake.BrakeSettings(threshold=0.45)
     paths = [files / 'unlabelled', files / 'drives', files / 'unlabelled']
-    one = scoring.score_bags(model, paths, settings, 16, 'fp32', workers=1)
+    one = scoring_pool.score_bags(model, paths, settings, 16, 'fp32', workers=1)
     progress = _Progress()
-    two = scoring.score_bags(model, paths, settings, 16, 'fp32', progress=progress, workers=2)
+    two = scoring_pool.score_bags(model, paths, settings, 16, 'fp32', progress=progress, workers=2)
     assert [r.path for r in two] == paths
     for a, b in zip(one, two):
         for field in ('stamp_ns', 'sequence', 'n_agents', 'risk', 'member_risk', 'brake'):

@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from riskmonitor_ros import bag, checkpoint, plots, scoring, training
+from riskmonitor_ros import bag, checkpoint, plots, scoring, scoring_pool, training
 from riskmonitor_ros.brake import BrakeSettings
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.allocator import keep_freed_memory
@@ -57,8 +57,8 @@ def add_arguments(parser):
     parser.add_argument('--threads', type=int, default=0,
                         help='torch CPU threads, 0 = one per core less the bag reader\'s')
     parser.add_argument('--workers', type=int, default=0, metavar='N',
-                        help='processes that score whole bags side by side, one core each; '
-                             '0 = one per core when there are several bags (CPU only)')
+                        help='worker processes, one core each, that read and score parts of '
+                             'the bags; 0 = one per core; 1 = this process alone (CPU only)')
     parser.add_argument('--device', default='cpu', help='torch device, e.g. cpu or cuda')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     add_truncated_argument(parser)
@@ -141,9 +141,9 @@ def main(args):
     started = time.monotonic()
     with tqdm(total=total, desc='score', unit='frame', disable=args.quiet,
               leave=False) as progress:
-        results = scoring.score_bags(model, args.bags, settings, args.batch_size, precision,
-                                     args.device, args.sequence_gap_s, args.allow_truncated,
-                                     progress, workers)
+        results = scoring_pool.score_bags(
+            model, args.bags, settings, args.batch_size, precision, args.device,
+            args.sequence_gap_s, args.allow_truncated, progress, workers)
     for path, result in zip(args.bags, results):
         warn_read_report(path, result.report)
     elapsed_s = time.monotonic() - started
