@@ -1,14 +1,14 @@
 """Throughput of `riskmonitor score` at N_a = 50, d = 256, N_m = 6, a 4-member ensemble, CPU.
 
 Writes a token bag of random float32 tokens (like a planner's activations, which zstd hardly
-compresses) to a temporary directory, and the same frames again as --bags bags (a test set of
-drives), then times in one run, side by side:
+compresses) to a temporary directory, then times in one run, side by side:
 
 - read: the bag reading alone as score's reader thread does it (bag.iter_frames: decompression,
   CRC checks, mcap record parsing, mcap_ros2 CDR decoding; then validation and padding);
-- per precision, score: the whole verb in-process (reading on a worker thread, the model, the
-  brake policy, CSV and summary; no plots), the figure of the issue, on the one bag (one
-  process) and on the bags (score's default: one worker process per core);
+- per precision, score: the whole verb in-process (reading, the model, the brake policy, CSV
+  and summary; no plots), the figure of the issue: with its default of one worker process per
+  core, each reading and scoring a part of the bag, and with --workers 1 (this process alone,
+  reading on a thread beside the model);
 - model: the forward passes alone on the same padded batches.
 
     python benchmarks/bench_score.py                 # 3,000 frames, bf16 and fp32
@@ -50,22 +50,13 @@ from riskmonitor_ros.model import build_model, inference_model, ModelConfig, pre
 D, N_MODES, N_AGENTS = 256, 6, 50
 
 
-def write_bags(path, frames, n_bags, **kwargs):
-    """Write the frames of write_bag(path, frames) again as n_bags bags; return their paths."""
-    per_bag = -(-frames // n_bags)
-    paths = [path.with_name(f'{path.name}_part{i}') for i in range(n_bags)]
-    for i, part in enumerate(paths):
-        write_bag(part, min(per_bag, frames - i * per_bag), first=i * per_bag, **kwargs)
-    return paths
-
-
-def write_bag(path, frames, quantized=False, seed=0, compression='zstd', first=0):
+def write_bag(path, frames, quantized=False, seed=0, compression='zstd'):
     """Write `frames` frames of 50 agents' random tokens, 10 Hz, labels at 10 %.
 
     quantized rounds the tokens to the 1/16 levels of riskmonitor_ros.synthetic, which zstd
     compresses about 3x (and decompresses faster).
     """
-    rng = np.random.default_rng([seed, first])
+    rng = np.random.default_rng(seed)
 
     def tokens(rows):
         x = rng.standard_normal((rows, D), np.float32)
@@ -75,7 +66,7 @@ def write_bag(path, frames, quantized=False, seed=0, compression='zstd', first=0
               dataset.META_PLANNER: 'random-tokens'}
     with bag.BagWriter(path, custom_data=custom, compression=compression) as writer:
         for i in range(frames):
-            writer.write_frame(1_700_000_000 * 10**9 + (first + i) * 100_000_000, {
+            writer.write_frame(1_700_000_000 * 10**9 + i * 100_000_000, {
                 bag.PLAN_TOKEN_TOPIC: tokens(1),
                 bag.MOTION_TOKENS_TOPIC: tokens(N_AGENTS * N_MODES),
                 bag.COLLISION_LOSS_TOPIC: np.array([[float(rng.random() < 0.1)]], np.float32),
@@ -87,12 +78,12 @@ def _cpu_s():
         resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)))
 
 
-def time_verb(ckpt, bag_paths, out, precision, batch_size, threads):
+def time_verb(ckpt, bag_path, out, precision, batch_size, threads, workers):
     """Return (frames/s, CPU s per frame, its worker processes' included) of the score verb."""
-    argv = ['score', str(ckpt), *map(str, bag_paths), '--out', str(out), '--no-plots',
-            '--quiet', '--precision', precision, '--batch-size', str(batch_size), '--threads',
-            str(threads)]
-    frames = sum(bag.read_info(p).message_counts[bag.PLAN_TOKEN_TOPIC] for p in bag_paths)
+    argv = ['score', str(ckpt), str(bag_path), '--out', str(out), '--no-plots', '--quiet',
+            '--precision', precision, '--batch-size', str(batch_size), '--threads',
+            str(threads), '--workers', str(workers)]
+    frames = bag.read_info(bag_path).message_counts[bag.PLAN_TOKEN_TOPIC]
     start, cpu = time.perf_counter(), _cpu_s()
     with contextlib.redirect_stdout(io.StringIO()):
         assert cli_main(argv) == 0
@@ -197,8 +188,6 @@ def main():
     parser.add_argument('--precision', nargs='+', default=['bf16', 'fp32'],
                         choices=('bf16', 'fp32'))
     parser.add_argument('--batch-size', type=int, default=64)
-    parser.add_argument('--bags', type=int, default=4,
-                        help='the frames again as this many bags, scored by worker processes')
     parser.add_argument('--tokens', choices=('random', 'quantized'), default='random',
                         help='random float32 (like real activations) or 1/16 levels')
     parser.add_argument('--threads', type=int, default=0,
@@ -224,10 +213,8 @@ def main():
             path = tmp / f'tokens_{compression}'
             started = time.perf_counter()
             write_bag(path, args.frames, args.tokens == 'quantized', compression=compression)
-            parts = write_bags(path, args.frames, args.bags, quantized=args.tokens == 'quantized',
-                               compression=compression)
             size_mb = sum(f.stat().st_size for f in path.glob('*.mcap')) / 1e6
-            print(f'[{compression}] bag {size_mb:.0f} MB, and as {args.bags} bags (written in '
+            print(f'[{compression}] bag {size_mb:.0f} MB (written in '
                   f'{time.perf_counter() - started:.0f} s)')
             if args.read_split:
                 load = os.getloadavg()[0]
@@ -244,23 +231,22 @@ def main():
                   f'average {load:.1f} before)')
             for precision in args.precision:
                 load = os.getloadavg()[0]
-                verb, cpu_per_frame = time_verb(tmp / 'rm.safetensors', [path],
+                verb, cpu_per_frame = time_verb(tmp / 'rm.safetensors', path,
                                                 tmp / f'out_{compression}_{precision}',
-                                                precision, args.batch_size, args.threads)
-                many, many_cpu = time_verb(tmp / 'rm.safetensors', parts,
-                                           tmp / f'out_{compression}_{precision}_bags',
-                                           precision, args.batch_size, args.threads)
-                line = (f'[{compression}] {precision}: score 1 bag {verb:5.0f} frames/s '
-                        f'({1e3 * cpu_per_frame:.2f} CPU ms a frame), {args.bags} bags '
-                        f'{many:5.0f} ({1e3 * many_cpu:.2f})')
+                                                precision, args.batch_size, args.threads, 0)
+                one, one_cpu = time_verb(tmp / 'rm.safetensors', path,
+                                         tmp / f'out_{compression}_{precision}_1',
+                                         precision, args.batch_size, args.threads, 1)
+                line = (f'[{compression}] {precision}: score {verb:5.0f} frames/s '
+                        f'({1e3 * cpu_per_frame:.2f} CPU ms a frame), --workers 1 {one:5.0f} '
+                        f'({1e3 * one_cpu:.2f})')
                 if k == 0:  # the model does not depend on the bag's compression
                     model_only = time_model(model, path, precision, args.batch_size,
                                             torch.get_num_threads())
                     line += f'   model only {model_only:7.0f} frames/s'
                 print(f'{line}   (batch {args.batch_size}, {torch.get_num_threads()} torch '
                       f'threads, load average {load:.1f} before)')
-            for part in [path, *parts]:  # the next compression's bags need the disk
-                shutil.rmtree(part)
+            shutil.rmtree(path)  # the next compression's bag needs the disk
 
 
 if __name__ == '__main__':

@@ -10,7 +10,6 @@ part; a cut that bag_parts.stitch cannot undo exactly makes this process score t
 """
 import multiprocessing
 from pathlib import Path
-import time
 
 import numpy as np
 import torch
@@ -75,9 +74,10 @@ def score_bags(model, paths, settings, batch_size=64, precision='fp32', device='
                                                          device, allow_truncated)))
                    for _, i, r in tasks]
         shown = 0
-        while not all(job.ready() for *_, job in pending):
-            time.sleep(0.1)
-            shown = _show(progress, counter, shown)
+        for *_, job in pending:
+            while not job.ready():
+                job.wait(0.1)
+                shown = _show(progress, counter, shown)
         parts = {(i, _key(r)): job.get() for i, r, job in pending}  # a worker's error rises
         _show(progress, counter, shown)
     results = []
