@@ -16,6 +16,7 @@ from riskmonitor_ros.model import inference_model, predict_risk
 from riskmonitor_ros.training import resolve_precision
 
 PRECISIONS = ('auto', 'bf16', 'fp32')
+WARM_AGENTS = 64  # agent counts warmed up at load: 0.4 s in bf16 on this machine
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / 'data' / 'default_riskmonitor.safetensors'
 
 
@@ -34,8 +35,10 @@ class RiskScorer:
         self._dtype = torch.bfloat16 if self.precision == 'bf16' else torch.float32
         self.model = inference_model(model, self.precision)
         self.path = Path(checkpoint_path)
-        # torch initialises lazily: a few passes now keep the first real frames fast.
-        for n_agents in (0, 8, 8):
+        # torch initialises lazily, and in bf16 oneDNN builds its kernels for every new agent
+        # count (about 4 ms more at its first frame): one pass per count up to WARM_AGENTS now
+        # keeps the first real frames fast. Larger counts pay that once, at their first frame.
+        for n_agents in (*range(WARM_AGENTS + 1), 8):
             self.score(np.zeros(self.d, np.float32),
                        np.zeros((n_agents, self.n_modes, self.d), np.float32))
 
