@@ -94,7 +94,7 @@ def time_model(model, bag_path, precision, batch_size, threads):
     """Return frames/s of the forward passes alone, on batches padded beforehand."""
     torch.set_num_threads(threads)
     # read_batches refills a batch's buffer two batches later: copy each batch as it comes
-    dtype = torch.bfloat16 if precision == 'bf16' else torch.float32
+    dtype = training.dtype_of(precision)
     batches = [(torch.from_numpy(b.plan_token), b.motion_tokens.clone(),
                 torch.ones(b.motion_tokens.shape[:2], dtype=torch.bool))
                for b in scoring.read_batches(bag_path, D, N_MODES, batch_size, dtype=dtype)]
@@ -225,7 +225,7 @@ def main():
             load = os.getloadavg()[0]
             pad = args.precision[0]
             read, cpu_per_frame = time_read(path, args.batch_size,
-                                            torch.bfloat16 if pad == 'bf16' else torch.float32)
+                                            training.dtype_of(pad))
             print(f'[{compression}] read: {read:7.0f} frames/s ({1e3 * cpu_per_frame:.2f} CPU ms '
                   f'per frame; bag reading, validation, padding to {pad}, one thread; load '
                   f'average {load:.1f} before)')

@@ -15,7 +15,7 @@ import torch
 
 from riskmonitor_ros.dataset import TokenDataset
 from riskmonitor_ros.model import ModelConfig
-from riskmonitor_ros.training import resolve_precision, train_ensemble, TrainSettings
+from riskmonitor_ros.training import PRECISIONS, resolve_precision, train_ensemble, TrainSettings
 
 
 def make_dataset(frames, agents, n_modes, d, positive_rate, bf16, seed=0):
@@ -46,7 +46,7 @@ def main():
     parser.add_argument('--members', type=int, default=4)
     parser.add_argument('--epochs', type=int, default=20)
     parser.add_argument('--precision', nargs='+', default=['auto'],
-                        choices=['auto', 'bf16', 'fp32'])
+                        choices=PRECISIONS)
     parser.add_argument('--threads', type=int, default=torch.get_num_threads())
     args = parser.parse_args()
     torch.set_num_threads(args.threads)

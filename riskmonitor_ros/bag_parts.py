@@ -50,7 +50,6 @@ class Part:
 
     stamps: np.ndarray  # (F,) int64, the frames the part completed, in its order
     leftovers: list  # group_frames' (stamp, [(topic, array, frames before, message number)])
-    messages: int = 0
 
 
 @dataclass

@@ -2,7 +2,7 @@
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
 from riskmonitor_ros.brake import BrakeSettings
-from riskmonitor_ros.scorer import DEFAULT_CHECKPOINT, PRECISIONS
+from riskmonitor_ros.scorer import DEFAULT_CHECKPOINT
 
 FAULT_ACTIONS = {
     'on_stale': ('brake', 'hold', 'release'),
@@ -59,10 +59,7 @@ def declare_parameters(node, load_scorer):
     declare('threads', 0, _int('torch CPU threads, 0 = torch default', 0, 64, True))
     declare('precision', 'auto', _text('bf16, fp32 or auto (bf16 where the CPU or GPU has native '
                                        'bf16): bf16 is 3x faster at N_a 300, risks within 1e-3',
-                                       True))
-    if p.precision not in PRECISIONS:
-        raise ValueError(f'parameter precision must be one of {PRECISIONS}, got '
-                         f'{p.precision!r}')
+                                       True))  # RiskScorer refuses other values
     scorer = load_scorer(p.checkpoint or str(DEFAULT_CHECKPOINT), p.device, p.threads,
                          p.precision)
     declare('threshold', float(scorer.record.threshold),

@@ -1,9 +1,9 @@
 """Score one planner frame with a checkpoint's ensemble: all members in one batched pass.
 
 In bf16 the weights are cast once at load (model.inference_model), not per call as autocast
-does: for a single frame
-autocast's weight casts cost more than its faster GEMMs save (N_a 50: 2.0 ms a frame with
-bf16 weights, 2.7 fp32, 3.6 autocast; N_a 300: 3.7, 11.4 and 7.0 ms; one thread, AMX CPU).
+does: for a single frame autocast's weight casts cost more than its faster GEMMs save (N_a 50:
+2.0 ms a frame with bf16 weights, 2.7 fp32, 3.6 autocast; N_a 300: 3.7, 11.4 and 7.0 ms; one
+thread, AMX CPU).
 Risks move by about 1e-4 against fp32.
 """
 from pathlib import Path
@@ -13,9 +13,8 @@ import torch
 
 from riskmonitor_ros.checkpoint import load_checkpoint
 from riskmonitor_ros.model import inference_model, predict_risk
-from riskmonitor_ros.training import resolve_precision
+from riskmonitor_ros.training import dtype_of, PRECISIONS, resolve_precision
 
-PRECISIONS = ('auto', 'bf16', 'fp32')
 WARM_AGENTS = 64  # agent counts warmed up at load: 0.4 s in bf16 on this machine
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / 'data' / 'default_riskmonitor.safetensors'
 
@@ -32,7 +31,7 @@ class RiskScorer:
         model, self.record = load_checkpoint(checkpoint_path, device)
         self.device = device
         self.precision = resolve_precision(precision, device)
-        self._dtype = torch.bfloat16 if self.precision == 'bf16' else torch.float32
+        self._dtype = dtype_of(self.precision)
         self.model = inference_model(model, self.precision)
         self.path = Path(checkpoint_path)
         # torch initialises lazily, and in bf16 oneDNN builds its kernels for every new agent

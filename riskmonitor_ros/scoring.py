@@ -18,7 +18,7 @@ import warnings
 import numpy as np
 import torch
 
-from riskmonitor_ros import bag, brake, dataset, metrics
+from riskmonitor_ros import bag, brake, dataset, metrics, training
 from riskmonitor_ros.model import inference_model, predict_risk
 from riskmonitor_ros.brake import SEQUENCE_GAP_S
 
@@ -223,9 +223,8 @@ class FrameScores:
 
     @classmethod
     def concatenate(cls, items, n_members):
-        """Join FrameScores (or tuples of their arrays) in order; none gives zero frames."""
-        columns = list(zip(*[dataclasses.astuple(i) if isinstance(i, cls) else i
-                             for i in items]))
+        """Join FrameScores in order; none gives zero frames of n_members members."""
+        columns = list(zip(*map(dataclasses.astuple, items)))
         if not columns:
             return cls(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.float32),
                        np.zeros(0, np.float32), np.zeros((n_members, 0), np.float32))
@@ -243,28 +242,32 @@ def score_batches(model, batches, precision, device='cpu', progress=None, prefet
     parts = []
     for batch in _prefetch(batches) if prefetch else batches:
         risk, members = _predict(model, batch, device)
-        parts.append((batch.stamp_ns, batch.n_agents, batch.collision_loss, risk, members))
+        parts.append(FrameScores(batch.stamp_ns, batch.n_agents, batch.collision_loss, risk,
+                                 members))
         if progress is not None:
             progress.update(len(risk))
     return FrameScores.concatenate(parts, model.cfg.n_members)
 
 
-def dtype_of(precision):
-    """Return the torch dtype of a resolved precision."""
-    return torch.bfloat16 if precision == 'bf16' else torch.float32
+def score_frames(model, path, batch_size=64, precision='fp32', device='cpu',
+                 allow_truncated=False, progress=None, prefetch=True, chunk_range=None,
+                 leftovers=None):
+    """Return (FrameScores, ReadReport) of a bag's frames, or of a part of it (chunk_range,
+    leftovers: bag_parts), without the brake policy. precision, prefetch: see score_batches."""
+    report = bag.ReadReport()
+    batches = read_batches(path, model.cfg.d, model.cfg.n_modes, batch_size, allow_truncated,
+                           report, training.dtype_of(precision), chunk_range, leftovers)
+    return score_batches(model, batches, precision, device, progress, prefetch), report
 
 
 def score_bag(model, path, settings, batch_size=64, precision='fp32', device='cpu',
-              sequence_gap_s=SEQUENCE_GAP_S, allow_truncated=False, progress=None,
-              prefetch=True):
+              sequence_gap_s=SEQUENCE_GAP_S, allow_truncated=False, progress=None):
     """Score every frame of a bag and run the brake policy over it; return BagScores.
 
-    precision and prefetch: see score_batches.
+    precision: see score_batches.
     """
-    report = bag.ReadReport()
-    batches = read_batches(path, model.cfg.d, model.cfg.n_modes, batch_size, allow_truncated,
-                           report, dtype_of(precision))
-    frames = score_batches(model, batches, precision, device, progress, prefetch)
+    frames, report = score_frames(model, path, batch_size, precision, device, allow_truncated,
+                                  progress)
     return with_brakes(path, frames, report, settings, sequence_gap_s)
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from riskmonitor_ros import bag, bag_parts, scoring
+from riskmonitor_ros import bag, bag_parts, scoring, training
 from riskmonitor_ros.brake import SEQUENCE_GAP_S
 
 _WORKER = {}  # the model and the frame counter of a worker process
@@ -38,14 +38,10 @@ def _init_worker(model, counter):
 
 def _score_part(path, chunk_range, batch_size, precision, device, allow_truncated):
     """Return (FrameScores, ReadReport, leftovers or None) of a bag or a part of it."""
-    model = _WORKER['model']
-    report = bag.ReadReport()
     leftovers = None if chunk_range is None else []
-    batches = scoring.read_batches(path, model.cfg.d, model.cfg.n_modes, batch_size,
-                                   allow_truncated, report, scoring.dtype_of(precision),
-                                   chunk_range, leftovers)
-    frames = scoring.score_batches(model, batches, precision, device, _WORKER['progress'],
-                                   prefetch=False)
+    frames, report = scoring.score_frames(
+        _WORKER['model'], path, batch_size, precision, device, allow_truncated,
+        _WORKER['progress'], prefetch=False, chunk_range=chunk_range, leftovers=leftovers)
     return frames, report, leftovers
 
 
@@ -105,7 +101,7 @@ def _join(model, path, parts, settings, sequence_gap_s, kwargs, allow_truncated,
                                  allow_truncated=allow_truncated, **kwargs)
     joined = [frame for inserts in stitched.inserts for _, frame in inserts]
     batches = scoring.batch_frames(path, iter(joined), model.cfg.d, model.cfg.n_modes,
-                                   kwargs['batch_size'], scoring.dtype_of(kwargs['precision']))
+                                   kwargs['batch_size'], training.dtype_of(kwargs['precision']))
     scored = scoring.score_batches(model, batches, kwargs['precision'], kwargs['device'],
                                    progress, prefetch=False)
     pieces, k = [], 0

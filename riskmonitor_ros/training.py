@@ -37,12 +37,20 @@ class TrainSettings:
             raise ValueError('epochs, batch size and learning rate must be positive')
         if self.focal_alpha is not None and not 0.0 < self.focal_alpha < 1.0:
             raise ValueError(f'focal alpha must be in (0, 1), got {self.focal_alpha}')
-        if self.precision not in ('auto', 'bf16', 'fp32'):
+        if self.precision not in PRECISIONS:
             raise ValueError(f'precision must be auto, bf16 or fp32, got {self.precision!r}')
 
     def to_dict(self):
         """Return the settings as a JSON-ready dict."""
         return asdict(self)
+
+
+PRECISIONS = ('auto', 'bf16', 'fp32')
+
+
+def dtype_of(precision):
+    """Return the torch dtype of a resolved precision, 'bf16' or 'fp32'."""
+    return torch.bfloat16 if precision == 'bf16' else torch.float32
 
 
 def resolve_precision(precision, device):

@@ -49,7 +49,7 @@ def add_arguments(parser):
                              f'{scoring.RISK_TOPIC} and {scoring.BRAKE_TOPIC} at the frame '
                              'stamps')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
-    parser.add_argument('--precision', choices=('auto', 'bf16', 'fp32'), default='auto',
+    parser.add_argument('--precision', choices=training.PRECISIONS, default='auto',
                         help='auto = bf16 where the CPU has native bf16, else fp32, as the '
                              'node\'s precision parameter (bf16 risks within ~1e-3 of fp32)')
     parser.add_argument('--batch-size', type=argtypes.positive_int, default=64,

@@ -57,7 +57,7 @@ def add_arguments(parser):
                         help="N_m; default: the bags' riskmonitor.n_modes record")
     parser.add_argument('--seed', type=int, default=0,
                         help='seed of the split, bagging, mixup and initialisation')
-    parser.add_argument('--precision', choices=('auto', 'bf16', 'fp32'), default='auto',
+    parser.add_argument('--precision', choices=training.PRECISIONS, default='auto',
                         help='training arithmetic; auto = bf16 autocast where the CPU has it')
     parser.add_argument('--weights-dtype', choices=sorted(checkpoint.WEIGHTS_DTYPES),
                         default='float32',
