@@ -6,9 +6,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from riskmonitor_ros.cli import args as argtypes
-from riskmonitor_ros.sim import generate, pipeline, scenarios, train_planner
+from riskmonitor_ros.sim import generate, pipeline, scenarios
 from riskmonitor_ros.sim.perception import PerceptionConfig
-from riskmonitor_ros.sim.planner import save_planner
 
 HELP = 'Run benchmark scenarios closed-loop, generate token bags, train the planner.'
 FORMATTER = argparse.ArgumentDefaultsHelpFormatter
@@ -66,7 +65,8 @@ def add_arguments(parser):
     tp.add_argument('--runs-per-scene', type=argtypes.positive_int,
                     default=pipeline.EXPERT_RUNS_PER_SCENE['train'],
                     help='expert runs per nominal train scene')
-    tp.add_argument('--epochs', type=argtypes.positive_int, default=10, help='training epochs')
+    tp.add_argument('--epochs', type=argtypes.positive_int, default=pipeline.PLANNER_EPOCHS,
+                    help='training epochs')
     _common(tp, planner=False)
     regen = sub.add_parser('regenerate', formatter_class=FORMATTER,
                            help='rebuild planner, datasets, checkpoint and samples from scratch',
@@ -75,8 +75,11 @@ def add_arguments(parser):
                        help='directory for datasets, logs and figures.json')
     regen.add_argument('--scale', type=argtypes.positive_float, default=1.0,
                        help='multiply every run count (1.0 = about 27,000 frames)')
-    regen.add_argument('--planner-epochs', type=argtypes.positive_int, default=10,
-                       help='planner training epochs')
+    regen.add_argument('--planner-epochs', type=argtypes.positive_int,
+                       default=pipeline.PLANNER_EPOCHS, help='planner training epochs')
+    regen.add_argument('--planner', type=Path, default=None,
+                       help='use these trained planner weights instead of collecting expert '
+                            'runs and training a planner (default: train one)')
     regen.add_argument('--monitor-epochs', type=argtypes.positive_int, default=20,
                        help='RiskMonitor training epochs')
     regen.add_argument('--install', action='store_true',
@@ -123,22 +126,17 @@ def main(args):
         _print_summary(summary)
         return 0
     if args.sim_command == 'train-planner':
-        train, collided = train_planner.collect_expert(
-            [s.name for s in scenarios.select('train', 'nominal')], args.runs_per_scene,
-            args.seed, workers=args.workers, progress=not args.quiet)
-        val, _ = train_planner.collect_expert(
-            [s.name for s in scenarios.select('val', 'nominal')],
-            pipeline.EXPERT_RUNS_PER_SCENE['val'], args.seed + 1, workers=args.workers,
-            progress=not args.quiet)
-        print(f'expert: {len(train)} train frames ({collided} runs collided), {len(val)} val')
-        settings = train_planner.PlannerTrainSettings(epochs=args.epochs, seed=args.seed)
-        model, log = train_planner.train_planner(train, val, settings=settings,
-                                                 progress=not args.quiet)
-        save_planner(args.out, model, {'settings': settings.to_dict(), 'log': log})
-        print(f'wrote {args.out}: {json.dumps(log[-2])}')
+        runs = {**pipeline.EXPERT_RUNS_PER_SCENE, 'train': args.runs_per_scene}
+        info = pipeline.train_default_planner(args.out, runs, args.seed, args.workers,
+                                              args.epochs, not args.quiet)
+        expert = info['expert']
+        print(f'expert: {expert["train"]["frames"]} train frames '
+              f'({expert["train"]["collided_runs"]} runs collided, left out), '
+              f'{expert["val"]["frames"]} val')
+        print(f'wrote {args.out}: {json.dumps(info["log"][-2])}')
         return 0
     figures = pipeline.regenerate(args.out, args.scale, args.seed, args.workers,
                                   args.planner_epochs, args.monitor_epochs, args.install,
-                                  not args.quiet)
+                                  not args.quiet, args.planner)
     print(json.dumps(figures, indent=2, sort_keys=True))
     return 0

@@ -17,7 +17,7 @@ import torch
 
 from riskmonitor_ros.sim import generate, scenarios, train_planner
 from riskmonitor_ros.sim.perception import PerceptionConfig
-from riskmonitor_ros.sim.planner import PlannerConfig, save_planner
+from riskmonitor_ros.sim.planner import load_planner, PlannerConfig, save_planner
 
 PACKAGE_DATA = Path(__file__).resolve().parent.parent / 'data'
 PLANNER_PATH = PACKAGE_DATA / 'planner.safetensors'
@@ -31,6 +31,7 @@ DATASET_RUNS = {
     ('test', 'nominal'): 160, ('test', 'critical'): 300,
 }
 EXPERT_RUNS_PER_SCENE = {'train': 100, 'val': 8}
+PLANNER_EPOCHS = 10
 SAMPLE_MAX_AGENTS = 4  # keeps the committed sample bags at a few MB
 SAMPLE_RUNS = {'train': 2, 'val': 0, 'test': 1}  # runs per scene of the split
 
@@ -39,33 +40,55 @@ def _scaled(n, scale):
     return max(1, int(round(n * scale)))
 
 
-def regenerate(out_dir, scale=1.0, seed=0, workers=2, planner_epochs=10, monitor_epochs=20,
-               install=False, progress=True):
-    """Run the whole pipeline into out_dir; return the figures (also in out_dir/figures.json)."""
+def train_default_planner(path, expert_runs=EXPERT_RUNS_PER_SCENE, seed=0, workers=2,
+                          epochs=PLANNER_EPOCHS, progress=True):
+    """Collect expert runs, train the planner on them and write it to path; return its info.
+
+    expert_runs: expert runs per nominal scene of the 'train' and the 'val' split.
+    """
+    info = {}
+    expert = {}
+    for split, runs in expert_runs.items():
+        names = [s.name for s in scenarios.select(split, 'nominal')]
+        expert[split], collisions = train_planner.collect_expert(
+            names, runs, seed + (split == 'val'), workers=workers, progress=progress)
+        info[split] = {'runs': len(names) * runs, 'frames': len(expert[split]),
+                       'collided_runs': collisions}
+    threads = torch.get_num_threads()
+    torch.set_num_threads(max(1, workers))
+    settings = train_planner.PlannerTrainSettings(epochs=epochs, seed=seed)
+    try:
+        model, log = train_planner.train_planner(expert['train'], expert['val'], PlannerConfig(),
+                                                 settings, progress=progress)
+    finally:
+        torch.set_num_threads(threads)
+    info = {'settings': settings.to_dict(), 'log': log, 'expert': info}
+    save_planner(path, model, info)
+    return info
+
+
+def regenerate(out_dir, scale=1.0, seed=0, workers=2, planner_epochs=PLANNER_EPOCHS,
+               monitor_epochs=20, install=False, progress=True, planner=None):
+    """Run the whole pipeline into out_dir; return the figures (also in out_dir/figures.json).
+
+    planner: weights of an already trained planner to use instead of steps 1-2.
+    """
     from riskmonitor_ros.cli.main import main as riskmonitor
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figures, start = {'seed': seed, 'scale': scale}, time.perf_counter()
-    expert = {}
-    for split, runs in EXPERT_RUNS_PER_SCENE.items():
-        names = [s.name for s in scenarios.select(split, 'nominal')]
-        expert[split], collisions = train_planner.collect_expert(
-            names, _scaled(runs, scale), seed + (split == 'val'), workers=workers,
-            progress=progress)
-        figures[f'expert_{split}'] = {'runs': len(names) * _scaled(runs, scale),
-                                      'frames': len(expert[split]),
-                                      'collided_runs': collisions}
-    threads = torch.get_num_threads()
-    torch.set_num_threads(max(1, workers))
-    settings = train_planner.PlannerTrainSettings(epochs=planner_epochs, seed=seed)
-    model, log = train_planner.train_planner(expert['train'], expert['val'], PlannerConfig(),
-                                             settings, progress=progress)
-    torch.set_num_threads(threads)
     planner_path = out / 'planner.safetensors'
-    save_planner(planner_path, model, {'settings': settings.to_dict(), 'log': log,
-                                       'expert': {k: figures[f'expert_{k}'] for k in expert}})
-    figures['planner'] = log[-2]
+    if planner is None:
+        runs = {split: _scaled(n, scale) for split, n in EXPERT_RUNS_PER_SCENE.items()}
+        info = train_default_planner(planner_path, runs, seed, workers, planner_epochs,
+                                     progress)
+    else:
+        _, info = load_planner(planner)  # checks the file before it is used
+        if Path(planner).resolve() != planner_path.resolve():
+            shutil.copyfile(planner, planner_path)
+    figures.update({f'expert_{k}': v for k, v in info.get('expert', {}).items()})
+    figures['planner'] = info['log'][-2] if len(info.get('log', ())) > 1 else {}
     bags = {}
     for (split, set_name), runs in DATASET_RUNS.items():
         path = out / 'bags' / f'{split}_{set_name}'

@@ -190,7 +190,7 @@ def train_planner(train_samples, val_samples, cfg=PlannerConfig(),
             opt.step()
             sched.step()
             for k, v in terms.items():
-                sums[k] = sums.get(k, 0.0) + float(v) / steps_per_epoch
+                sums[k] = sums.get(k, 0.0) + v.item() / steps_per_epoch
         entry = {'epoch': epoch + 1, **{f'train_{k}': round(v, 4) for k, v in sums.items()}}
         if val_samples:
             entry.update({f'val_{k}': round(v, 4) for k, v in
