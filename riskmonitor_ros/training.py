@@ -109,6 +109,8 @@ def train_ensemble(dataset, train_index, cfg, settings, device='cpu', progress=T
             chunk = slice(step * settings.batch_size, (step + 1) * settings.batch_size)
             plan, motion, mask, target = stacked_batch(dataset, [o[chunk] for o in orders],
                                                        device)
+            if precision == 'fp32':  # tokens stored as bf16 (load_dataset(bf16=True)) widen
+                motion = motion.float()
             mixing = None
             if settings.mixup_alpha > 0:
                 mixing = draw_mixup(cfg.n_members, target.shape[1], settings.mixup_alpha,
