@@ -187,6 +187,10 @@ def test_truncated_bag_plays_what_is_readable_and_says_what_was_lost(session, tm
     assert 10 < len(plan) < 60
 
 
+def _mcap_bytes(directory):
+    return sum(p.stat().st_size for p in directory.glob('*.mcap'))
+
+
 def _record(session, out, *extra):
     proc = session.cli('record', '--out', str(out), '--n-modes', str(N_MODES), *extra)
     # Give discovery a moment; the recorder subscribes to topics as they appear.
@@ -225,7 +229,10 @@ def test_recording_survives_sigterm_and_a_hard_kill_leaves_readable_chunks(sessi
     recorder = _record(session, out, '--chunk-size', '4096')
     player = session.cli('replay', str(source), '--rate', '2', *WAIT)
     assert session.client.spin_until(lambda: player.poll() is not None, 5) is False
-    session.client.spin_for(4.0)  # part of the way through
+    # Part of the way through: a quarter of the source's bytes recorded (a wait in seconds
+    # counts the recorder's start-up too, which on a slow CPU took most of 4 s).
+    quarter = _mcap_bytes(source) // 4
+    assert session.client.spin_until(lambda: _mcap_bytes(out) > quarter, 60)
     recorder.send_signal(sig)
     code, _, err = session.finish(recorder)
     if sig == signal.SIGTERM:
