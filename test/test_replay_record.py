@@ -152,7 +152,7 @@ def test_clock_follows_bag_time(session, token_bag):
 
 def test_start_paused_then_play_next_and_resume(session, token_bag):
     plan = session.raw(bag.PLAN_TOKEN_TOPIC)
-    session.cli('replay', str(token_bag), '--rate', '5', '--start-paused')
+    session.cli('replay', str(token_bag), '--rate', '5', '--start-paused', *WAIT)
 
     def call(name):
         client = session.client.node.create_client(Trigger, f'/riskmonitor_replay/{name}')
@@ -161,12 +161,14 @@ def test_start_paused_then_play_next_and_resume(session, token_bag):
         assert session.client.spin_until(future.done, 10)
         return future.result()
     session.client.spin_for(1.0)
-    assert not plan
+    assert not plan  # paused from the start
+    # A frame is written plan token, motion tokens, collision loss: one message a step.
+    assert call('play_next').success
+    assert session.client.spin_until(lambda: len(plan) == 1, 5)
+    assert call('play_next').success
     assert call('play_next').success
     session.client.spin_for(0.5)
-    assert len(plan) == 0  # the first message is the plan token's; the next play_next
-    assert call('play_next').success  # publishes the motion tokens, then the plan
-    assert call('play_next').success
+    assert len(plan) == 1
     assert call('play_next').success
     assert session.client.spin_until(lambda: len(plan) == 2, 5)
     assert call('resume').success
