@@ -131,7 +131,7 @@ def main(args):
                                               args.epochs, not args.quiet)
         expert = info['expert']
         print(f'expert: {expert["train"]["frames"]} train frames '
-              f'({expert["train"]["collided_runs"]} runs collided, left out), '
+              f'({expert["train"]["collided_runs"]} runs collided), '
               f'{expert["val"]["frames"]} val')
         print(f'wrote {args.out}: {json.dumps(info["log"][-2])}')
         return 0

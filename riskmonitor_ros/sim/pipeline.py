@@ -46,14 +46,13 @@ def train_default_planner(path, expert_runs=EXPERT_RUNS_PER_SCENE, seed=0, worke
 
     expert_runs: expert runs per nominal scene of the 'train' and the 'val' split.
     """
-    info = {}
-    expert = {}
+    counts, expert = {}, {}
     for split, runs in expert_runs.items():
         names = [s.name for s in scenarios.select(split, 'nominal')]
         expert[split], collisions = train_planner.collect_expert(
             names, runs, seed + (split == 'val'), workers=workers, progress=progress)
-        info[split] = {'runs': len(names) * runs, 'frames': len(expert[split]),
-                       'collided_runs': collisions}
+        counts[split] = {'runs': len(names) * runs, 'frames': len(expert[split]),
+                         'collided_runs': collisions}
     threads = torch.get_num_threads()
     torch.set_num_threads(max(1, workers))
     settings = train_planner.PlannerTrainSettings(epochs=epochs, seed=seed)
@@ -62,7 +61,7 @@ def train_default_planner(path, expert_runs=EXPERT_RUNS_PER_SCENE, seed=0, worke
                                                  settings, progress=progress)
     finally:
         torch.set_num_threads(threads)
-    info = {'settings': settings.to_dict(), 'log': log, 'expert': info}
+    info = {'settings': settings.to_dict(), 'log': log, 'expert': counts}
     save_planner(path, model, info)
     return info
 
