@@ -45,7 +45,8 @@ from riskmonitor_ros import bag, dataset, scoring, tokens, training
 from riskmonitor_ros.checkpoint import save_checkpoint
 from riskmonitor_ros.allocator import keep_freed_memory
 from riskmonitor_ros.cli.main import main as cli_main
-from riskmonitor_ros.model import build_model, inference_model, ModelConfig, predict_risk
+from riskmonitor_ros.inference import inference_model
+from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
 
 D, N_MODES, N_AGENTS = 256, 6, 50
 

@@ -4,7 +4,6 @@ Every weight carries a leading member axis E, so the N members of the bagging en
 trained together (each on its own bag) and evaluated together with batched matmuls instead of
 a Python loop over members. Shapes: E members, B frames, A agents (padded), N_m modes, d width.
 """
-import copy
 from dataclasses import asdict, dataclass, fields
 import math
 
@@ -84,8 +83,13 @@ class EnsembleLinear(nn.Module):
 
     def forward(self, x):  # (E, M, in) -> (E, M, out)
         if x.stride(0) == 0 and x.shape[1] >= SHARED_GEMM_ROWS:  # the same rows for every member
-            return torch.stack([torch.addmm(b[0], x[0], w)
-                                for b, w in zip(self.bias, self.weight)])
+            if torch.is_grad_enabled():
+                return torch.stack([torch.addmm(b[0], x[0], w)
+                                    for b, w in zip(self.bias, self.weight)])
+            out = x.new_empty(*x.shape[:2], self.weight.shape[-1])
+            for member, (b, w) in enumerate(zip(self.bias, self.weight)):
+                torch.addmm(b[0], x[0], w, out=out[member])  # no stack copy (out= has no grad)
+            return out
         return torch.baddbmm(self.bias, x, self.weight)
 
 
@@ -215,19 +219,6 @@ def broadcast_members(n_members, plan_token, motion_tokens, agent_mask):
     return (plan_token.expand(n_members, *plan_token.shape),
             motion_tokens.expand(n_members, *motion_tokens.shape),
             agent_mask.expand(n_members, *agent_mask.shape))
-
-
-def inference_model(model, precision):
-    """Return the model for inference in 'fp32' (itself) or 'bf16' (a copy cast to bfloat16).
-
-    bf16 casts the weights once, where autocast would cast them for every call and keep layer
-    norms in fp32: the node and offline scoring both run this, so their arithmetic is the same.
-    """
-    if precision == 'fp32':
-        return model
-    if precision != 'bf16':
-        raise ValueError(f"precision must be 'bf16' or 'fp32', got {precision!r}")
-    return copy.deepcopy(model).to(torch.bfloat16)
 
 
 @torch.no_grad()

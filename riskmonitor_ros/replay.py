@@ -11,6 +11,7 @@ import threading
 import time
 
 from mcap_ros2.decoder import DecoderFactory
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
@@ -146,6 +147,17 @@ class Player:
                and any(self._publishers[t].get_subscription_count() == 0 for t in wait_for)):
             time.sleep(0.05)
         time.sleep(delay_s)
+
+    def wait_for_delivery(self, timeout_s=2.0):
+        """Wait until reliable subscribers have acknowledged every message; return the late topics.
+
+        Fast DDS sends on its own thread, so a process that exits right after its last publish
+        can take the last messages with it.
+        """
+        deadline = time.monotonic() + timeout_s
+        return [topic for topic, pub in self._publishers.items()
+                if not pub.wait_for_all_acked(
+                    Duration(seconds=max(0.0, deadline - time.monotonic())))]
 
     def _publisher(self, recorded_topic, msg_type, qos_yaml):
         topic = self.s.remap.get(recorded_topic, recorded_topic)

@@ -1,6 +1,6 @@
 """Score one planner frame with a checkpoint's ensemble: all members in one batched pass.
 
-In bf16 the weights are cast once at load (model.inference_model), not per call as autocast
+In bf16 the weights are cast once at load (inference.inference_model), not per call as autocast
 does: for a single frame autocast's weight casts cost more than its faster GEMMs save (N_a 50:
 2.0 ms a frame with bf16 weights, 2.7 fp32, 3.6 autocast; N_a 300: 3.7, 11.4 and 7.0 ms; one
 thread, AMX CPU).
@@ -12,7 +12,8 @@ import numpy as np
 import torch
 
 from riskmonitor_ros.checkpoint import load_checkpoint
-from riskmonitor_ros.model import inference_model, predict_risk
+from riskmonitor_ros.inference import inference_model
+from riskmonitor_ros.model import predict_risk
 from riskmonitor_ros.training import dtype_of, PRECISIONS, resolve_precision
 
 WARM_AGENTS = 64  # agent counts warmed up at load: 0.4 s in bf16 on this machine

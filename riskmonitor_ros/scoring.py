@@ -19,7 +19,8 @@ import numpy as np
 import torch
 
 from riskmonitor_ros import bag, brake, dataset, metrics, training
-from riskmonitor_ros.model import inference_model, predict_risk
+from riskmonitor_ros.inference import inference_model
+from riskmonitor_ros.model import predict_risk
 from riskmonitor_ros.brake import SEQUENCE_GAP_S
 
 # The padder copies read-only message arrays into its buffers (torch.from_numpy only as the
@@ -234,7 +235,7 @@ class FrameScores:
 def score_batches(model, batches, precision, device='cpu', progress=None, prefetch=True):
     """Return the FrameScores of padded batches (read_batches, batch_frames).
 
-    precision is 'fp32' or 'bf16' (model.inference_model, as the node: weights cast once).
+    precision is 'fp32' or 'bf16' (inference.inference_model, as the node: weights cast once).
     prefetch reads the next batch on a worker thread while the model scores this one; without
     it, reading and scoring take turns on one thread (a worker process of scoring_pool).
     """

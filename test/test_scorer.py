@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import torch
 
-from riskmonitor_ros.checkpoint import save_checkpoint
+from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint
 from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
 from riskmonitor_ros.scorer import DEFAULT_CHECKPOINT, RiskScorer
 
@@ -23,16 +23,17 @@ def frames(d, n_modes, agents=(0, 1, 7, 50)):
              rng.standard_normal((n, n_modes, d)).astype(np.float32)) for n in agents]
 
 
-def test_fp32_scores_are_the_models_own(ckpt):
+def test_fp32_scores_are_the_checkpoints_model(ckpt):
     scorer = RiskScorer(ckpt, precision='fp32')
     assert scorer.precision == 'fp32'
+    model, _ = load_checkpoint(ckpt)  # as trained; the scorer runs its folded copy
     for plan, motion in frames(scorer.d, scorer.n_modes):
         risk, members = scorer.score(plan, motion)
         want, want_members = predict_risk(
-            scorer.model, torch.from_numpy(plan)[None], torch.from_numpy(motion)[None],
+            model, torch.from_numpy(plan)[None], torch.from_numpy(motion)[None],
             torch.ones(1, motion.shape[0], dtype=torch.bool))
-        assert risk == pytest.approx(float(want[0]), abs=1e-7)
-        np.testing.assert_allclose(members, want_members[:, 0].numpy(), atol=1e-7)
+        assert risk == pytest.approx(float(want[0]), abs=1e-6)
+        np.testing.assert_allclose(members, want_members[:, 0].numpy(), atol=1e-6)
         assert risk == pytest.approx(members.mean(), abs=1e-7)
 
 

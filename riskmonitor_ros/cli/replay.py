@@ -135,9 +135,10 @@ def main(args):
     try:
         with tqdm(total=total, unit='msg', desc='replay', disable=args.quiet) as progress:
             report = player.play(args.bags, progress)
+        late = player.wait_for_delivery()
     except KeyboardInterrupt:
         player.stop()
-        report = player.report
+        report, late = player.report, []
     finally:
         stop_keys.set()
         executor.shutdown()
@@ -147,6 +148,9 @@ def main(args):
     published = sum(report.published.values())
     print(f'published {published} messages on {len(report.published)} topics'
           + (f' ({report.loops} loops)' if args.loop else ''))
+    if late:
+        print(f'warning: subscribers had not acknowledged every message on {", ".join(late)} '
+              'within 2 s of the end', file=sys.stderr)
     for error in report.truncated:
         print(f'warning: {error}; the rest of that recording is lost', file=sys.stderr)
     return 0

@@ -1,0 +1,125 @@
+"""RiskMonitor for inference: the same function as model.RiskMonitor with a third less arithmetic.
+
+The plan query is a single token, and everything an agent passes through after the fuser's ReLU
+is affine: the fuser's output layer (W_o, b_o), then the keys and values (W_k, W_v). Those maps
+can act once on the query side instead of on every agent. With r_i an agent's hidden fuser
+activation, n the null agent, and per head h (q_h already scaled by 1/sqrt(d_h)):
+
+    score_hi = q_h . (r_i W_o W_kh + b_o W_kh + b_kh) = (W_o W_kh q_h) . r_i + q_h . key_shift_h
+    z_h = (sum_i alpha_hi r_i) W_o W_vh + (1 - alpha_h0) value_shift_h + alpha_h0 null_value_h
+
+so an agent costs the fuser's first layer (N_m d H multiply-adds, which the ReLU keeps per agent)
+plus 2 h H for its score and its share of the pooled sum, instead of also H d + 2 d^2 for the
+fuser's second layer and its key and value. At the default widths that is 6 d^2 instead of
+9 d^2 an agent. The products W_o W_kh and W_o W_vh are computed once, in float64, when the model
+is folded; the result equals RiskMonitor's up to float rounding (about 1e-6 in fp32).
+"""
+import copy
+import math
+
+import torch
+from torch import nn
+import torch.nn.functional as F
+
+from riskmonitor_ros.model import RiskMonitor
+from riskmonitor_ros.training import dtype_of
+
+
+def inference_model(model, precision):
+    """Return a copy of model for inference in 'fp32' or 'bf16', RiskMonitor folded.
+
+    bf16 casts the weights once, where autocast would cast them for every call and keep layer
+    norms in fp32: the node and offline scoring both run this, so their arithmetic is the same.
+    """
+    if precision not in ('fp32', 'bf16'):
+        raise ValueError(f"precision must be 'bf16' or 'fp32', got {precision!r}")
+    model = copy.deepcopy(model).eval()
+    if isinstance(model, RiskMonitor):
+        model = FoldedRiskMonitor(model)
+    return model.to(dtype_of(precision)).eval()
+
+
+def _heads(x, n_heads):
+    # (E, ..., d) -> (E, n_heads, ..., d / n_heads), contiguous
+    *lead, d = x.shape
+    return x.view(*lead, n_heads, d // n_heads).movedim(-2, 1).contiguous()
+
+
+class FoldedCrossAttention(nn.Module):
+    """A CrossAttentionLayer whose keys and values are read straight off the hidden fuser units."""
+
+    def __init__(self, layer, fuser_out, null_agent):
+        super().__init__()
+        self.n_heads = h = layer.n_heads
+        for name in ('q_proj', 'out_proj', 'norm1', 'ffn_in', 'ffn_out', 'norm2'):
+            setattr(self, name, getattr(layer, name))
+        e, d = null_agent.shape[0], null_agent.shape[-1]
+        with torch.no_grad():
+            w_k, w_v = layer.kv_proj.weight.double().split(d, dim=2)  # (E, d, d), x @ W
+            b_k, b_v = layer.kv_proj.bias.double().split(d, dim=2)  # (E, 1, d)
+            w_o, b_o = fuser_out.weight.double(), fuser_out.bias.double()  # (E, H, d), (E, 1, d)
+            null = null_agent.double().view(e, 1, d)
+            # (E, h, d_h, H): head h's key map, transposed for q_h @ it
+            self.register_buffer('key_map', _heads(w_o @ w_k, h).transpose(2, 3).contiguous())
+            self.register_buffer('value_map', _heads(w_o @ w_v, h))  # (E, h, H, d_h)
+            self.register_buffer('key_shift', _heads(b_o @ w_k + b_k, h))  # (E, h, 1, d_h)
+            self.register_buffer('null_key', _heads(null @ w_k + b_k, h))
+            self.register_buffer('value_shift', _heads(b_o @ w_v + b_v, h))
+            self.register_buffer('null_value', _heads(null @ w_v + b_v, h))
+        self.float()
+
+    def forward(self, query, hidden, mask):
+        # query (E, B, d), hidden (E, B, A, H) post-ReLU fuser units, mask (E, B, A)
+        e, b, a, n_hidden = hidden.shape
+        d = query.shape[-1]
+        h, dh = self.n_heads, d // self.n_heads
+        q = _heads(self.q_proj(query), h) / math.sqrt(dh)  # (E, h, B, d_h)
+        q_hidden = torch.matmul(q, self.key_map).transpose(1, 2)  # (E, B, h, H)
+        agent_shift = (q * self.key_shift).sum(-1).transpose(1, 2)  # (E, B, h)
+        null_score = (q * self.null_key).sum(-1).transpose(1, 2)
+        # bmm on 3-d views reads hidden in place; a 4-d matmul would copy its transpose.
+        flat = hidden.view(e * b, a, n_hidden)
+        scores = torch.bmm(q_hidden.reshape(e * b, h, n_hidden), flat.transpose(1, 2))
+        scores = scores.view(e, b, h, a) + agent_shift.unsqueeze(-1)
+        scores = scores.masked_fill(~mask.unsqueeze(2), float('-inf'))
+        alpha = torch.cat([null_score.unsqueeze(-1), scores], dim=-1).float().softmax(-1)
+        alpha = alpha.to(hidden.dtype)  # (E, B, h, 1 + A), the null agent first
+        pooled = torch.bmm(alpha[..., 1:].reshape(e * b, h, a), flat)  # (E*B, h, H)
+        pooled = pooled.view(e, b, h, n_hidden).transpose(1, 2)  # (E, h, B, H)
+        alpha_null = alpha[..., 0].transpose(1, 2).unsqueeze(-1)  # (E, h, B, 1)
+        z = (torch.matmul(pooled, self.value_map) + (1 - alpha_null) * self.value_shift
+             + alpha_null * self.null_value)  # (E, h, B, d_h)
+        z = self.out_proj(z.transpose(1, 2).reshape(e, b, d))
+        x = self.norm1(query + z)
+        return self.norm2(x + self.ffn_out(F.relu(self.ffn_in(x))))
+
+
+class FoldedRiskMonitor(nn.Module):
+    """A trained RiskMonitor for inference only: the same inputs, logits and checkpoint config."""
+
+    def __init__(self, model):
+        super().__init__()
+        self.cfg = model.cfg
+        self.fuser_in = model.fuser_in
+        if model.cfg.inputs == 'motion':
+            self.query = model.query
+        self.layers = nn.ModuleList(FoldedCrossAttention(layer, model.fuser_out, model.null_agent)
+                                    for layer in model.layers)
+        self.head_in, self.head_out = model.head_in, model.head_out
+        self.eval()
+
+    def forward(self, plan_token, motion_tokens, agent_mask, mixup=None):
+        # plan_token (E, B, d), motion_tokens (E, B, A, N_m, d), agent_mask (E, B, A)
+        if mixup is not None or self.training:
+            raise RuntimeError('a folded RiskMonitor is for inference; train model.RiskMonitor')
+        if self.cfg.inputs == 'plan':
+            motion_tokens, agent_mask = motion_tokens[:, :, :0], agent_mask[:, :, :0]
+        elif self.cfg.inputs == 'motion':
+            plan_token = self.query.expand(*plan_token.shape).to(plan_token.dtype)
+        e, b, a, n_m, d = motion_tokens.shape
+        hidden = F.relu(self.fuser_in(motion_tokens.reshape(e, b * a, n_m * d)), inplace=True)
+        hidden = hidden.view(e, b, a, self.cfg.hidden_dim)
+        x = plan_token
+        for layer in self.layers:
+            x = layer(x, hidden, agent_mask)
+        return self.head_out(F.relu(self.head_in(x))).squeeze(-1)  # (E, B) logits
