@@ -7,7 +7,9 @@ and 300 (VAD-like), d = 256, N_m = 6, a 4-member ensemble on the CPU:
 
 - echo:  pairs the two token messages and publishes a brake at once (the transport floor);
 - naive: riskmonitor_node whose scorer runs the members one by one, in a Python loop;
-- node:  riskmonitor_node as shipped (all members in one batched pass).
+- unfolded: riskmonitor_node running the trained module as it is, without the folding of the
+  agents' affine maps into the query (inference.py);
+- node:  riskmonitor_node as shipped (all members in one batched pass, folded).
 
 The scoring nodes run at each precision asked for (the node's precision parameter; bf16 casts
 the weights once at start-up).
@@ -33,7 +35,7 @@ from std_msgs.msg import Bool, Float32
 import torch
 
 from riskmonitor_ros import tokens
-from riskmonitor_ros.checkpoint import save_checkpoint
+from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint
 from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
 from riskmonitor_ros.node import RiskMonitorNode, spin
 
@@ -66,7 +68,7 @@ class NaiveScorer:
         self.d, self.n_modes = scorer.d, scorer.n_modes
         cfg = scorer.model.cfg
         one = ModelConfig(**{**cfg.to_dict(), 'n_members': 1})
-        state = scorer.model.state_dict()
+        state = load_checkpoint(scorer.path)[0].state_dict()  # as trained, not folded
         self.members = []
         for i in range(cfg.n_members):
             member = build_model(one).eval()
@@ -93,7 +95,11 @@ def run_role(role, ros_args):
         node = EchoNode()
     else:
         node = RiskMonitorNode()
-        node.scorer = NaiveScorer(node.scorer)
+        if role == 'naive':
+            node.scorer = NaiveScorer(node.scorer)
+        else:  # unfolded: the trained module as it is, all members in one pass
+            node.scorer.model = load_checkpoint(node.scorer.path)[0].eval().to(
+                node.scorer._dtype)
     spin(node)
 
 
@@ -104,7 +110,7 @@ def start(kind, checkpoint, env, threads, precision):
         cmd = [sys.executable, '-m', 'riskmonitor_ros.node', '--ros-args', *params, *REMAP]
     else:
         cmd = [sys.executable, __file__, '--role', kind, '--ros-args', *REMAP]
-        if kind == 'naive':
+        if kind != 'echo':
             cmd += params
     return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
@@ -197,10 +203,11 @@ def soak(planner, node_pid, seconds, rate_hz=100, n_agents=50):
 def main():
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--role', choices=['echo', 'naive'], help=argparse.SUPPRESS)
+    parser.add_argument('--role', choices=['echo', 'naive', 'unfolded'], help=argparse.SUPPRESS)
     parser.add_argument('--frames', type=int, default=2000)
     parser.add_argument('--agents', type=int, nargs='+', default=[50, 300])
-    parser.add_argument('--kinds', nargs='+', default=['echo', 'naive', 'node'])
+    parser.add_argument('--kinds', nargs='+', default=['echo', 'naive', 'unfolded', 'node'],
+                        choices=('echo', 'naive', 'unfolded', 'node'))
     parser.add_argument('--soak-s', type=float, default=0.0,
                         help='also publish at 100 Hz (N_a 50) to the node for this long')
     parser.add_argument('--domain-id', type=int, default=42)

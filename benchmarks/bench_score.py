@@ -9,7 +9,8 @@ compresses) to a temporary directory, then times in one run, side by side:
   and summary; no plots), the figure of the issue: with its default of one worker process per
   core, each reading and scoring a part of the bag, and with --workers 1 (this process alone,
   reading on a thread beside the model);
-- model: the forward passes alone on the same padded batches.
+- model: the forward passes alone on the same padded batches, folded as the verb runs them
+  (inference.py) and, beside it, the trained module as it is.
 
     python benchmarks/bench_score.py                 # 3,000 frames, bf16 and fp32
     python benchmarks/bench_score.py --frames 6000 --precision bf16
@@ -21,6 +22,7 @@ are printed beside them (CPU time is less sensitive to the load than wall time).
 """
 import argparse
 import contextlib
+import copy
 import io
 import itertools
 import os
@@ -91,15 +93,22 @@ def time_verb(ckpt, bag_path, out, precision, batch_size, threads, workers):
     return frames / (time.perf_counter() - start), (_cpu_s() - cpu) / frames
 
 
-def time_model(model, bag_path, precision, batch_size, threads):
-    """Return frames/s of the forward passes alone, on batches padded beforehand."""
+def time_model(model, bag_path, precision, batch_size, threads, fold=True):
+    """Return frames/s of the forward passes alone, on batches padded beforehand.
+
+    fold=False times the trained module as it is (cast to the precision), without the folding
+    of inference.inference_model, for the side-by-side figure.
+    """
     torch.set_num_threads(threads)
     # read_batches refills a batch's buffer two batches later: copy each batch as it comes
     dtype = training.dtype_of(precision)
     batches = [(torch.from_numpy(b.plan_token), b.motion_tokens.clone(),
                 torch.ones(b.motion_tokens.shape[:2], dtype=torch.bool))
                for b in scoring.read_batches(bag_path, D, N_MODES, batch_size, dtype=dtype)]
-    model = inference_model(model, precision)  # as score_bag does
+    if fold:
+        model = inference_model(model, precision)  # as score_bag does
+    else:
+        model = copy.deepcopy(model).to(dtype)
     predict_risk(model, batches[0][0].to(dtype), *batches[0][1:])  # warm-up
     start = time.perf_counter()
     for plan, motion, mask in batches:
@@ -244,7 +253,10 @@ def main():
                 if k == 0:  # the model does not depend on the bag's compression
                     model_only = time_model(model, path, precision, args.batch_size,
                                             torch.get_num_threads())
-                    line += f'   model only {model_only:7.0f} frames/s'
+                    unfolded = time_model(model, path, precision, args.batch_size,
+                                          torch.get_num_threads(), fold=False)
+                    line += (f'   model only {model_only:5.0f} frames/s (not folded '
+                             f'{unfolded:5.0f})')
                 print(f'{line}   (batch {args.batch_size}, {torch.get_num_threads()} torch '
                       f'threads, load average {load:.1f} before)')
             shutil.rmtree(path)  # the next compression's bag needs the disk
