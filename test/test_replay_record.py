@@ -48,8 +48,9 @@ class Session:
         self.procs = []
 
     def cli(self, *argv):
+        env = {**ros_env(self.domain), 'PYTHONFAULTHANDLER': '1'}
         proc = subprocess.Popen([sys.executable, '-m', 'riskmonitor_ros.cli.main', *argv,
-                                 '--quiet'], env=ros_env(self.domain), stdout=subprocess.PIPE,
+                                 '--quiet'], env=env, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
         self.procs.append(proc)
         return proc
@@ -62,8 +63,21 @@ class Session:
         return box
 
     def finish(self, proc, timeout=60):
-        assert self.client.spin_until(lambda: proc.poll() is not None, timeout), 'no exit'
-        out, err = proc.communicate()
+        """Spin until proc exits, draining its pipes meanwhile (a full pipe would block it)."""
+        output = []
+
+        def exited():
+            try:
+                output.append(proc.communicate(timeout=0.01))
+            except subprocess.TimeoutExpired:
+                return False
+            return True
+
+        if not self.client.spin_until(exited, timeout):
+            proc.send_signal(signal.SIGABRT)  # faulthandler prints every thread's stack
+            _, err = proc.communicate(timeout=10)
+            raise AssertionError(f'no exit within {timeout} s; its stderr:\n{err[-6000:]}')
+        out, err = output[-1]
         return proc.returncode, out, err
 
     def close(self):
