@@ -1,26 +1,34 @@
 # Two entry points for a fresh machine with no ROS install: `make demo` and `make test`.
 # Both create .venv on first use; torch's CPU build is installed first so that nothing
-# later can pull a CUDA build.
+# later can pull a CUDA build. The demo needs only the run-time packages; the test tools
+# (pytest, scikit-learn, flake8, rosbags, colcon) come on top for `make test`.
 VENV ?= .venv
 PY := $(VENV)/bin/python
-STAMP := $(VENV)/.installed
+RUN_STAMP := $(VENV)/.installed-run
+TEST_STAMP := $(VENV)/.installed-test
 
 .PHONY: setup demo test lint clean
 
-setup: $(STAMP)
+setup: $(TEST_STAMP)
 
-$(STAMP): setup.py
+$(RUN_STAMP): setup.py
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e '.[cpu,ros,test]'
-	touch $(STAMP)
+	$(PY) -m pip install -q -e '.[cpu,ros]'
+	touch $@
 
-demo: $(STAMP)
+$(TEST_STAMP): $(RUN_STAMP)
+	$(PY) -m pip install -q -e '.[cpu,ros,test]'
+	touch $@
+
+demo: $(RUN_STAMP)
 	$(VENV)/bin/riskmonitor demo --out out/demo
 
-test: $(STAMP)
+lint: $(TEST_STAMP)
 	$(PY) -m flake8 riskmonitor_ros test benchmarks scripts setup.py
+
+test: lint
 	$(PY) -m pytest -q test
 
 clean:

@@ -33,7 +33,10 @@ def add_arguments(parser):
                         metavar='BAG', help='bags to play (default: the bundled sample bags)')
     parser.add_argument('--checkpoint', type=argtypes.existing_path, default=None,
                         help='checkpoint for the node (default: the bundled one)')
-    parser.add_argument('--rate', type=argtypes.positive_float, default=16.0,
+    # The sample bags hold a frame every 0.5 s of bag time and 10 s gaps between drives: at 32
+    # the node gets 64 frames a second, within its pace (under 10 ms a frame at N_a 50 on a CPU
+    # without native bf16), and the demo plays their 700 s of bag time in 22 s.
+    parser.add_argument('--rate', type=argtypes.positive_float, default=32.0,
                         help='playback speed factor')
     parser.add_argument('--out', type=Path, default=Path('riskmonitor_demo'),
                         help='directory for the report, CSV and plots')
