@@ -187,3 +187,14 @@ def test_console_script_help():
     out = subprocess.run([sys.executable, '-m', 'riskmonitor_ros.cli.main', 'train', '--help'],
                          capture_output=True, text=True, check=True).stdout
     assert '--ensemble' in out and '(default: 4)' in out
+
+
+@pytest.mark.parametrize('verb', [('score',), ('sim', 'run'), ('sim', 'regenerate'),
+                                  ('bench', 'paper')])
+def test_help_shows_defaults_but_never_none(verb, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main([*verb, '--help'])
+    out = capsys.readouterr().out
+    assert exit_info.value.code == 0
+    assert '(default: ' in out  # real defaults are shown
+    assert '(default: None)' not in out  # a None default's help says what happens instead

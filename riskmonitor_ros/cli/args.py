@@ -57,3 +57,12 @@ def existing_path(text):
     if not path.exists():
         raise argparse.ArgumentTypeError(f'no such file or directory: {text}')
     return path
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Show each option's default, except a None one: its help says what happens instead."""
+
+    def _get_help_string(self, action):
+        if action.default is None:
+            return action.help
+        return super()._get_help_string(action)

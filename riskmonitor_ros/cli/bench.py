@@ -1,5 +1,4 @@
 """riskmonitor bench: reproducible evaluations; `paper` runs the paper's on the benchmark world."""
-import argparse
 import json
 from pathlib import Path
 
@@ -12,7 +11,7 @@ def add_arguments(parser):
     """Declare the sub-subcommands and their arguments."""
     sub = parser.add_subparsers(dest='bench_command', metavar='COMMAND', required=True)
     paper = sub.add_parser(
-        'paper', formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        'paper', formatter_class=argtypes.HelpFormatter,
         help="the paper's evaluation: open-loop tables, ablations, closed-loop braking",
         description="Generate the benchmark world's bags, train RiskMonitor and LP-FCN, score "
                     'them and the RBD, GMM and MC Dropout baselines with bootstrap intervals, '

@@ -4,6 +4,7 @@ import sys
 
 from riskmonitor_ros.bag import BagError
 from riskmonitor_ros.checkpoint import CheckpointError
+from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.cli import bench as bench_verb
 from riskmonitor_ros.cli import demo as demo_verb
 from riskmonitor_ros.cli import eval as eval_verb
@@ -39,7 +40,7 @@ def build_parser():
     sub = parser.add_subparsers(dest='verb', metavar='VERB', required=True)
     for name, module in VERBS.items():
         verb = sub.add_parser(name, help=module.HELP, description=module.HELP,
-                              formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                              formatter_class=argtypes.HelpFormatter)
         module.add_arguments(verb)
         verb.set_defaults(run=module.main)
     return parser

@@ -1,5 +1,4 @@
 """riskmonitor sim: the benchmark world (highway-env scenarios, the small end-to-end planner)."""
-import argparse
 import json
 from pathlib import Path
 
@@ -10,7 +9,7 @@ from riskmonitor_ros.sim import generate, pipeline, scenarios
 from riskmonitor_ros.sim.perception import PerceptionConfig
 
 HELP = 'Run benchmark scenarios closed-loop, generate token bags, train the planner.'
-FORMATTER = argparse.ArgumentDefaultsHelpFormatter
+FORMATTER = argtypes.HelpFormatter
 
 
 def _common(parser, planner=True):
