@@ -22,7 +22,8 @@ from torch import nn
 import torch.nn.functional as F
 
 from riskmonitor_ros.model import RiskMonitor
-from riskmonitor_ros.training import dtype_of
+
+PRECISION_DTYPES = {'fp32': torch.float32, 'bf16': torch.bfloat16}
 
 
 def inference_model(model, precision):
@@ -31,12 +32,12 @@ def inference_model(model, precision):
     bf16 casts the weights once, where autocast would cast them for every call and keep layer
     norms in fp32: the node and offline scoring both run this, so their arithmetic is the same.
     """
-    if precision not in ('fp32', 'bf16'):
+    if precision not in PRECISION_DTYPES:
         raise ValueError(f"precision must be 'bf16' or 'fp32', got {precision!r}")
     model = copy.deepcopy(model).eval()
     if isinstance(model, RiskMonitor):
         model = FoldedRiskMonitor(model)
-    return model.to(dtype_of(precision)).eval()
+    return model.to(PRECISION_DTYPES[precision]).eval()
 
 
 def _heads(x, n_heads):

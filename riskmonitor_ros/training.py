@@ -14,6 +14,7 @@ from tqdm import tqdm
 
 from riskmonitor_ros import metrics
 from riskmonitor_ros.imbalance import bag_focal_alpha, bagging_split, draw_mixup, focal_loss, mix
+from riskmonitor_ros.inference import inference_model, PRECISION_DTYPES
 from riskmonitor_ros.model import build_model, predict_risk
 
 ENSEMBLE_CANDIDATES = (1, 2, 3, 4, 6, 12)  # the sizes of the paper's bagging ablation
@@ -50,7 +51,7 @@ PRECISIONS = ('auto', 'bf16', 'fp32')
 
 def dtype_of(precision):
     """Return the torch dtype of a resolved precision, 'bf16' or 'fp32'."""
-    return torch.bfloat16 if precision == 'bf16' else torch.float32
+    return PRECISION_DTYPES[precision]
 
 
 def resolve_precision(precision, device):
@@ -134,7 +135,8 @@ def train_ensemble(dataset, train_index, cfg, settings, device='cpu', progress=T
 
 
 def score_dataset(model, dataset, index=None, batch_size=256, device='cpu', progress=False):
-    """Return (ensemble risk (F,), member risks (E, F)) for the frames in `index`."""
+    """Return (ensemble risk (F,), member risks (E, F)) for the frames in `index`, in fp32."""
+    model = inference_model(model, 'fp32')  # folded: the node's and score's arithmetic
     index = np.arange(len(dataset)) if index is None else np.asarray(index)
     risks, members = [], []
     for start in tqdm(range(0, index.size, batch_size), desc='score', unit='batch',
