@@ -1,9 +1,11 @@
 # Two entry points for a fresh machine with no ROS install: `make demo` and `make test`.
 # Both create .venv on first use; torch's CPU build is installed first so that nothing
-# later can pull a CUDA build. The demo needs only the run-time packages; the test tools
-# (pytest, scikit-learn, flake8, rosbags, colcon) come on top for `make test`.
+# later can pull a CUDA build. The demo needs only the run-time packages; `make test` adds
+# the test tools (pytest, scikit-learn, flake8, rosbags, colcon), in one pip run on a fresh
+# venv.
 VENV ?= .venv
 PY := $(VENV)/bin/python
+TORCH_STAMP := $(VENV)/.installed-torch
 RUN_STAMP := $(VENV)/.installed-run
 TEST_STAMP := $(VENV)/.installed-test
 
@@ -11,16 +13,20 @@ TEST_STAMP := $(VENV)/.installed-test
 
 setup: $(TEST_STAMP)
 
-$(RUN_STAMP): setup.py
+$(TORCH_STAMP):
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q torch==2.13.0
+	touch $@
+
+$(RUN_STAMP): setup.py $(TORCH_STAMP)
 	$(PY) -m pip install -q -e '.[cpu,ros]'
 	touch $@
 
-$(TEST_STAMP): $(RUN_STAMP)
+# The test extras include the run-time ones, so a fresh `make test` installs once.
+$(TEST_STAMP): setup.py $(TORCH_STAMP)
 	$(PY) -m pip install -q -e '.[cpu,ros,test]'
-	touch $@
+	touch $(RUN_STAMP) $@
 
 demo: $(RUN_STAMP)
 	$(VENV)/bin/riskmonitor demo --out out/demo
