@@ -27,6 +27,13 @@ RUN_GAP_NS = 10 * 10**9
 META_RUNS = 'riskmonitor.runs'
 META_PLANNER_CONFIG = 'riskmonitor.planner_config'
 _worker = {}
+# Workers are forked from a fork server that has imported this module (torch, highway-env, the
+# planner) once, and the module torch imports at the planner's first attention call (sympy, 1 s):
+# a spawned worker imports them anew at every pool, which the evaluation creates for every bag
+# and closed-loop set. The server is a clean process (no torch threads started), which this
+# one, forked directly, would not be.
+_CONTEXT = multiprocessing.get_context('forkserver')
+_CONTEXT.set_forkserver_preload([__name__, 'torch.fx.experimental.symbolic_shapes'])
 
 
 def run_specs(split, set_name, n_runs, seed):
@@ -122,7 +129,7 @@ def imap_runs(specs, planner_path, workers, perception=None, controller=None,
 
 
 def imap_pool(fn, items, workers, initializer, initargs):
-    """Yield fn(item) for every item, in order, from `workers` spawned processes.
+    """Yield fn(item) for every item, in order, from `workers` worker processes.
 
     Each process runs initializer(*initargs) first; with workers <= 1 this process does, and
     its torch thread count is restored afterwards (initializers set one thread per worker).
@@ -135,7 +142,7 @@ def imap_pool(fn, items, workers, initializer, initargs):
         finally:
             torch.set_num_threads(previous)
         return
-    with multiprocessing.get_context('spawn').Pool(workers, initializer, initargs) as pool:
+    with _CONTEXT.Pool(workers, initializer, initargs) as pool:
         yield from pool.imap(fn, items)
 
 
