@@ -2,8 +2,7 @@
 # Both create .venv on first use; torch's CPU build is installed first so that nothing
 # later can pull a CUDA build. The demo needs only the run-time packages; `make test` adds
 # the test tools (pytest, scikit-learn, flake8, rosbags, colcon), in one pip run on a fresh
-# venv. --no-compile: pip would byte-compile every installed module (torch alone has
-# thousands, 30 s on a slow CPU); Python compiles the ones a program imports, once, on first use.
+# venv.
 VENV ?= .venv
 PY := $(VENV)/bin/python
 TORCH_STAMP := $(VENV)/.installed-torch
@@ -16,17 +15,17 @@ setup: $(TEST_STAMP)
 
 $(TORCH_STAMP):
 	python3 -m venv $(VENV)
-	$(PY) -m pip install -q --no-compile --upgrade pip
-	$(PY) -m pip install -q --no-compile torch==2.13.0
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q torch==2.13.0
 	touch $@
 
 $(RUN_STAMP): setup.py $(TORCH_STAMP)
-	$(PY) -m pip install -q --no-compile -e '.[cpu,ros]'
+	$(PY) -m pip install -q -e '.[cpu,ros]'
 	touch $@
 
 # The test extras include the run-time ones, so a fresh `make test` installs once.
 $(TEST_STAMP): setup.py $(TORCH_STAMP)
-	$(PY) -m pip install -q --no-compile -e '.[cpu,ros,test]'
+	$(PY) -m pip install -q -e '.[cpu,ros,test]'
 	touch $(RUN_STAMP) $@
 
 demo: $(RUN_STAMP)
