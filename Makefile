@@ -1,8 +1,8 @@
 # Two entry points for a fresh machine with no ROS install: `make demo` and `make test`.
 # Both create .venv on first use; torch's CPU build is installed first so that nothing
 # later can pull a CUDA build. The demo needs only the run-time packages; `make test` adds
-# the test tools (pytest, scikit-learn, flake8, rosbags, colcon), in one pip run on a fresh
-# venv.
+# the test tools (pytest and pytest-xdist, scikit-learn, flake8, rosbags, colcon), in one pip
+# run on a fresh venv, and runs the tests in two worker processes.
 VENV ?= .venv
 PY := $(VENV)/bin/python
 TORCH_STAMP := $(VENV)/.installed-torch
@@ -35,7 +35,7 @@ lint: $(TEST_STAMP)
 	$(PY) -m flake8 riskmonitor_ros test benchmarks scripts setup.py
 
 test: lint
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q -n 2 --dist load test
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info

@@ -56,7 +56,7 @@ setup(
             'ros-jazzy-rmw-fastrtps-cpp',
         ],
         'test': [
-            'pytest>=7', 'scikit-learn>=1.3', 'flake8>=6', 'rosbags>=0.11',
+            'pytest>=7', 'pytest-xdist>=3.5', 'scikit-learn>=1.3', 'flake8>=6', 'rosbags>=0.11',
             # colcon, to build the package in a workspace as a ROS 2 user would
             'colcon-core', 'colcon-python-setup-py', 'colcon-ros', 'colcon-package-information',
             'colcon-package-selection', 'colcon-parallel-executor', 'colcon-output',

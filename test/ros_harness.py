@@ -24,12 +24,17 @@ from riskmonitor_ros.model import build_model, ModelConfig
 D, N_MODES = 16, 3
 T0_NS = 1_700_000_000_000_000_000
 PLAN_TOPIC, MOTION_TOPIC = '/planner/plan_token', '/planner/motion_tokens'
+# pytest-xdist runs the tests in worker processes gw0, gw1, ...; each takes its own share of
+# the domains 10-99 so that two tests running at once never meet.
+_WORKER = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0')[2:])
+_WORKERS = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1'))
 _domains = itertools.count((os.getpid() * 13) % 80)
 
 
 def next_domain_id():
     """Return a ROS domain id for one test, distinct within this pytest run."""
-    return 10 + next(_domains) % 90
+    share = 90 // _WORKERS
+    return 10 + _WORKER * share + next(_domains) % share
 
 
 def ros_env(domain_id):
