@@ -1,9 +1,9 @@
 """Test-session settings shared by every test module.
 
-`make test` runs the suite in two pytest-xdist workers, a test file to a worker
-(`--dist loadfile`). The workers take files in collection order, so the longest file goes
-first: started last, `bench paper --quick` (about 2.5 of the suite's 10 serial minutes) would
-run alone at the end while the other worker idles.
+`make test` runs the suite in two pytest-xdist workers (`--dist load`), which take the tests in
+collection order. So the longest go first: started last, `bench paper --quick` (about 2.5 of
+the suite's 10.5 serial minutes) would run alone at the end while the other worker idles.
+(`--dist loadfile` would not help: it sends the files with the most tests first.)
 """
 LONGEST_FIRST = ('test_bench_paper.py', 'test_demo.py')
 
