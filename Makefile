@@ -25,7 +25,7 @@ $(RUN_STAMP): setup.py $(TORCH_STAMP)
 
 # The test extras include the run-time ones, so a fresh `make test` installs once.
 $(TEST_STAMP): setup.py $(TORCH_STAMP)
-	$(PY) -m pip install -q -e '.[cpu,ros,test]'
+	$(PY) -m pip install -q -e '.[cpu,ros,sim,test]'
 	touch $(RUN_STAMP) $@
 
 demo: $(RUN_STAMP)

@@ -4,6 +4,7 @@ import os
 from setuptools import find_packages, setup
 
 PACKAGE = 'riskmonitor_ros'
+SIM = ['highway-env==1.12.1', 'gymnasium==1.4.0', 'scipy>=1.9']
 
 
 def tree(directory):
@@ -40,14 +41,13 @@ setup(
         'tqdm>=4.60',
         'matplotlib>=3.6',
         'PyYAML>=6.0',
-        # the benchmark world (riskmonitor_ros.sim)
-        'highway-env==1.12.1',
-        'gymnasium==1.4.0',
-        # the paper's evaluation: the test-set balancing is an integer program (scipy's milp)
-        'scipy>=1.9',
     ],
     extras_require={
         'cpu': ['torch==2.13.0'],
+        # The benchmark world (`riskmonitor sim`, `riskmonitor bench paper`): the simulator,
+        # and scipy for the paper's test-set balancing (an integer program, scipy's milp).
+        # Apart so that the monitor and its demo install in half the pip time.
+        'sim': SIM,
         # ROS 2 Jazzy from the package registry, for machines with no ROS install. A colcon
         # workspace takes rclpy and the messages from the ROS install instead.
         'ros': [
@@ -55,7 +55,7 @@ setup(
             'ros-jazzy-common-interfaces',
             'ros-jazzy-rmw-fastrtps-cpp',
         ],
-        'test': [
+        'test': SIM + [
             'pytest>=7', 'pytest-xdist>=3.5', 'scikit-learn>=1.3', 'flake8>=6', 'rosbags>=0.11',
             # colcon, to build the package in a workspace as a ROS 2 user would
             'colcon-core', 'colcon-python-setup-py', 'colcon-ros', 'colcon-package-information',

@@ -5,6 +5,10 @@ collection order. So the longest go first: started last, `bench paper --quick` (
 the suite's 10.5 serial minutes) would run alone at the end while the other worker idles.
 (`--dist loadfile` would not help: it sends the files with the most tests first.)
 """
+import os
+
+import pytest
+
 LONGEST_FIRST = ('test_bench_paper.py', 'test_demo.py')
 
 
@@ -14,3 +18,25 @@ def pytest_collection_modifyitems(items):
         name = item.path.name
         return LONGEST_FIRST.index(name) if name in LONGEST_FIRST else len(LONGEST_FIRST)
     items.sort(key=rank)  # sort is stable: the order within a rank is the collected one
+
+
+SIM_EXTRA = ('gymnasium', 'highway_env', 'scipy')
+
+
+@pytest.fixture
+def without_sim_extra(tmp_path):
+    """Return env -> env in which Python processes cannot import the 'sim' extra's packages.
+
+    A `sitecustomize` on PYTHONPATH marks them absent (None in sys.modules) before any other
+    import, as on a machine where only `.[cpu,ros]` was installed; child processes inherit it.
+    """
+    site = tmp_path / 'without_sim_extra'
+    site.mkdir()
+    (site / 'sitecustomize.py').write_text(
+        'import sys\n' + ''.join(f'sys.modules[{name!r}] = None\n' for name in SIM_EXTRA))
+
+    def apply(env):
+        env = dict(env)
+        env['PYTHONPATH'] = os.pathsep.join(filter(None, [str(site), env.get('PYTHONPATH')]))
+        return env
+    return apply

@@ -1,6 +1,7 @@
 """End to end: `riskmonitor train` and `eval` on generated token bags, and their bad input."""
 import csv
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -12,6 +13,7 @@ from sklearn.metrics import average_precision_score, roc_auc_score
 from riskmonitor_ros import bag, synthetic, tokens
 from riskmonitor_ros.checkpoint import read_checkpoint_info
 from riskmonitor_ros.cli.main import main
+from conftest import SIM_EXTRA
 
 D = 32  # a small planner keeps the tests fast; the code path is the d = 256 one
 
@@ -198,3 +200,18 @@ def test_help_shows_defaults_but_never_none(verb, capsys):
     assert exit_info.value.code == 0
     assert '(default: ' in out  # real defaults are shown
     assert '(default: None)' not in out  # a None default's help says what happens instead
+
+
+@pytest.mark.parametrize('verb', [('sim', 'run', '--runs', '1'),
+                                  ('bench', 'paper', '--quick', '--out', 'unused')])
+def test_benchmark_world_without_its_extra_is_one_clear_error(verb, without_sim_extra, tmp_path):
+    result = subprocess.run([sys.executable, '-m', 'riskmonitor_ros.cli.main', *verb],
+                            env=without_sim_extra(os.environ), cwd=tmp_path,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'Traceback' not in result.stderr, result.stderr
+    assert "'sim' extra" in lines[0]
+    assert any(f"package '{name}'" in lines[0] for name in SIM_EXTRA), lines[0]
+    assert "pip install -e '.[sim]'" in lines[0]
+    assert not (tmp_path / 'unused').exists()  # nothing was started

@@ -6,12 +6,13 @@ import sys
 from ros_harness import next_domain_id, ros_env
 
 
-def test_demo_on_the_bundled_bags_and_checkpoint(tmp_path):
+def test_demo_on_the_bundled_bags_and_checkpoint(tmp_path, without_sim_extra):
+    # As `make demo` on a fresh clone: the 'sim' extra (highway-env, scipy) is not installed.
     domain = next_domain_id()
     result = subprocess.run(
         [sys.executable, '-m', 'riskmonitor_ros.cli.main', 'demo', '--out', str(tmp_path),
          '--rate', '40', '--domain-id', str(domain), '--quiet'],
-        env=ros_env(domain), capture_output=True, text=True, timeout=300)
+        env=without_sim_extra(ros_env(domain)), capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     report = json.loads((tmp_path / 'report.json').read_text())
     assert report['frames_missing'] == 0

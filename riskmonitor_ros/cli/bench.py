@@ -37,6 +37,7 @@ def add_arguments(parser):
 def main(args):
     """Run the sub-subcommand; return the exit code."""
     from riskmonitor_ros.evaluation import paper
+    from riskmonitor_ros.sim import world  # noqa: F401  (here, not in a worker: the 'sim' extra)
 
     if (args.out / 'results.json').exists() and not (args.overwrite or args.reuse_data):
         raise FileExistsError(f'{args.out} holds an earlier run; pass --overwrite (or '

@@ -4,6 +4,7 @@ import sys
 
 from riskmonitor_ros.bag import BagError
 from riskmonitor_ros.checkpoint import CheckpointError
+from riskmonitor_ros.extras import MissingExtraError
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.cli import bench as bench_verb
 from riskmonitor_ros.cli import demo as demo_verb
@@ -30,7 +31,7 @@ VERBS = {
 
 # Errors of the user's input: one clear line and a non-zero exit, no traceback.
 USER_ERRORS = (BagError, CheckpointError, TokenContractError, FileExistsError,
-               FileNotFoundError)
+               FileNotFoundError, MissingExtraError)
 
 
 def build_parser():

@@ -112,6 +112,8 @@ def _run(args):
 
 def main(args):
     """Run the sub-subcommand; return the exit code."""
+    from riskmonitor_ros.sim import world  # noqa: F401  (here, not in a worker: the 'sim' extra)
+
     if args.sim_command == 'run':
         return _run(args)
     if args.sim_command == 'generate':

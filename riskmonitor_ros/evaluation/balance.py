@@ -17,7 +17,13 @@ Solved exactly by scipy's MILP solver (HiGHS).
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import Bounds, LinearConstraint, milp
+
+from riskmonitor_ros.extras import missing_extra
+
+try:
+    from scipy.optimize import Bounds, LinearConstraint, milp
+except ModuleNotFoundError as error:
+    raise missing_extra('sim', 'the balanced critical test set', error) from error
 
 
 @dataclass

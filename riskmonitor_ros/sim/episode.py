@@ -5,6 +5,7 @@ interval, so that the terminal state lies one planner step after the last frame)
 collision loss is computed afterwards from the run's recorded true future (labels.label_run).
 """
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -13,7 +14,9 @@ from riskmonitor_ros.sim import labels
 from riskmonitor_ros.sim.controller import ControllerConfig, WaypointTracker
 from riskmonitor_ros.sim.perception import perceive, PerceptionConfig, to_ego_frame
 from riskmonitor_ros.sim.planner import featurize
-from riskmonitor_ros.sim.world import World
+
+if TYPE_CHECKING:  # imported when a run starts: highway-env is the optional 'sim' extra
+    from riskmonitor_ros.sim.world import World
 
 SIM_DT_S = 0.1  # highway-env simulation (and control) step
 
@@ -42,7 +45,7 @@ class FrameContext:
     frame: int  # index of the frame in the run
     time_s: float  # simulation time of the frame
     ego_speed: float  # m/s, the ego's true speed (what its odometry reports)
-    world: World
+    world: 'World'
 
 
 @dataclass
@@ -132,6 +135,8 @@ def run_episode(scene, seed, model=None, brake_source=None, perception_cfg=Perce
     brake_source(FrameOutput, FrameContext) -> bool is asked after each planner frame; True
     applies the maximum deceleration over the next control interval.
     """
+    from riskmonitor_ros.sim.world import World
+
     expert = model is None
     if model is not None:
         route_points, route_spacing_m = model.cfg.route_points, model.cfg.route_spacing_m

@@ -27,13 +27,14 @@ RUN_GAP_NS = 10 * 10**9
 META_RUNS = 'riskmonitor.runs'
 META_PLANNER_CONFIG = 'riskmonitor.planner_config'
 _worker = {}
-# Workers are forked from a fork server that has imported this module (torch, highway-env, the
-# planner) once, and the module torch imports at the planner's first attention call (sympy, 1 s):
-# a spawned worker imports them anew at every pool, which the evaluation creates for every bag
-# and closed-loop set. The server is a clean process (no torch threads started), which this
-# one, forked directly, would not be.
+# Workers are forked from a fork server that has imported this module (torch, the planner), the
+# simulator (highway-env) and the module torch imports at the planner's first attention call
+# (sympy, 1 s) once: a spawned worker imports them anew at every pool, which the evaluation
+# creates for every bag and closed-loop set. The server is a clean process (no torch threads
+# started), which this one, forked directly, would not be.
 _CONTEXT = multiprocessing.get_context('forkserver')
-_CONTEXT.set_forkserver_preload([__name__, 'torch.fx.experimental.symbolic_shapes'])
+_CONTEXT.set_forkserver_preload([__name__, 'riskmonitor_ros.sim.world',
+                                 'torch.fx.experimental.symbolic_shapes'])
 
 
 def run_specs(split, set_name, n_runs, seed):

@@ -7,12 +7,18 @@ the environment's ego by ours, a kinematic `Vehicle` driven by our controller (o
 from dataclasses import dataclass
 import warnings
 
-import gymnasium as gym
-import highway_env  # noqa: F401  (registers the environments)
-from highway_env.vehicle.behavior import IDMVehicle
-from highway_env.vehicle.kinematics import Vehicle
-from highway_env.vehicle.objects import Obstacle
 import numpy as np
+
+from riskmonitor_ros.extras import missing_extra
+
+try:
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers the environments)
+    from highway_env.vehicle.behavior import IDMVehicle
+    from highway_env.vehicle.kinematics import Vehicle
+    from highway_env.vehicle.objects import Obstacle
+except ModuleNotFoundError as error:
+    raise missing_extra('sim', 'the benchmark world', error) from error
 
 ROUTE_LENGTH_M = 1500.0  # how far a route without destination is followed
 SPAWN_PERIOD_S = 1.0  # nominal intersection: highway-env spawns and clears traffic every second
