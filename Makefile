@@ -1,8 +1,9 @@
 # Two entry points for a fresh machine with no ROS install: `make demo` and `make test`.
 # Both create .venv on first use; torch's CPU build is installed first so that nothing
 # later can pull a CUDA build. The demo needs only the run-time packages; `make test` adds
-# the test tools (pytest and pytest-xdist, scikit-learn, flake8, rosbags, colcon), in one pip
-# run on a fresh venv, and runs the tests in two worker processes.
+# the benchmark world's `sim` extra and the test tools (pytest and pytest-xdist,
+# scikit-learn, flake8, rosbags, colcon), in one pip run on a fresh venv, and runs the tests in
+# two worker processes.
 VENV ?= .venv
 PY := $(VENV)/bin/python
 TORCH_STAMP := $(VENV)/.installed-torch

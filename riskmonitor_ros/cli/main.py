@@ -4,7 +4,6 @@ import sys
 
 from riskmonitor_ros.bag import BagError
 from riskmonitor_ros.checkpoint import CheckpointError
-from riskmonitor_ros.extras import MissingExtraError
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.cli import bench as bench_verb
 from riskmonitor_ros.cli import demo as demo_verb
@@ -15,6 +14,7 @@ from riskmonitor_ros.cli import score as score_verb
 from riskmonitor_ros.cli import sim as sim_verb
 from riskmonitor_ros.cli import train as train_verb
 from riskmonitor_ros.cli import watch as watch_verb
+from riskmonitor_ros.extras import MissingExtraError
 from riskmonitor_ros.tokens import TokenContractError
 
 VERBS = {
