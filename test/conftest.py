@@ -29,6 +29,7 @@ def without_sim_extra(tmp_path):
 
     A `sitecustomize` on PYTHONPATH marks them absent (None in sys.modules) before any other
     import, as on a machine where only `.[cpu,ros]` was installed; child processes inherit it.
+    The function's `packages` attribute names them.
     """
     site = tmp_path / 'without_sim_extra'
     site.mkdir()
@@ -39,4 +40,5 @@ def without_sim_extra(tmp_path):
         env = dict(env)
         env['PYTHONPATH'] = os.pathsep.join(filter(None, [str(site), env.get('PYTHONPATH')]))
         return env
+    apply.packages = SIM_EXTRA
     return apply

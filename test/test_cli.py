@@ -13,7 +13,6 @@ from sklearn.metrics import average_precision_score, roc_auc_score
 from riskmonitor_ros import bag, synthetic, tokens
 from riskmonitor_ros.checkpoint import read_checkpoint_info
 from riskmonitor_ros.cli.main import main
-from conftest import SIM_EXTRA
 
 D = 32  # a small planner keeps the tests fast; the code path is the d = 256 one
 
@@ -212,6 +211,6 @@ def test_benchmark_world_without_its_extra_is_one_clear_error(verb, without_sim_
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and 'Traceback' not in result.stderr, result.stderr
     assert "'sim' extra" in lines[0]
-    assert any(f"package '{name}'" in lines[0] for name in SIM_EXTRA), lines[0]
+    assert any(f"package '{name}'" in lines[0] for name in without_sim_extra.packages), lines[0]
     assert "pip install -e '.[sim]'" in lines[0]
     assert not (tmp_path / 'unused').exists()  # nothing was started
