@@ -16,8 +16,9 @@ def add_arguments(parser):
         description="Generate the benchmark world's bags, train RiskMonitor and LP-FCN, score "
                     'them and the RBD, GMM and MC Dropout baselines with bootstrap intervals, '
                     'run the ablations and the closed-loop braking test (one set through real '
-                    'ROS topics), and write results.json, report.md and plots to --out. About '
-                    '60 min in full on 2 cores; --quick runs every stage at CI scale (~5 min).')
+                    'ROS topics), and write results.json, report.md and plots to --out. The full '
+                    'run takes 25-40 min on 2 cores with native bf16 (AMX), longer without; '
+                    '--quick runs every stage at CI scale (2-3 min).')
     paper.add_argument('--out', type=Path, required=True, help='output directory')
     paper.add_argument('--quick', action='store_true',
                        help='tiny sizes: checks the whole chain, figures not meaningful')

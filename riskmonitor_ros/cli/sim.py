@@ -14,8 +14,9 @@ FORMATTER = argtypes.HelpFormatter
 
 def _common(parser, planner=True):
     if planner:
-        parser.add_argument('--planner', type=argtypes.existing_path,
-                            default=pipeline.PLANNER_PATH, help='planner weights (.safetensors)')
+        parser.add_argument('--planner', type=argtypes.existing_path, default=None,
+                            help='planner weights (.safetensors) (default: the shipped planner, '
+                                 'riskmonitor_ros/data/planner.safetensors)')
     parser.add_argument('--seed', type=int, default=0, help='base seed of every run')
     parser.add_argument('--workers', type=argtypes.positive_int, default=2,
                         help='worker processes (one core each)')
@@ -97,7 +98,7 @@ def _print_summary(summary):
 
 def _run(args):
     specs = generate.run_specs(args.split, args.set_name, args.runs, args.seed)
-    results = generate.imap_runs(specs, args.planner, args.workers,
+    results = generate.imap_runs(specs, args.planner or pipeline.PLANNER_PATH, args.workers,
                                  PerceptionConfig(max_agents=args.max_agents),
                                  brake_checkpoint=args.brake_checkpoint,
                                  threshold=args.threshold)
@@ -120,8 +121,8 @@ def main(args):
         if args.out.exists() and not args.overwrite:
             raise FileExistsError(f'{args.out} exists; pass --overwrite to replace it')
         summary = generate.generate_bag(args.out, args.split, args.set_name, args.runs,
-                                        args.planner, args.seed, args.workers, args.overwrite,
-                                        not args.quiet,
+                                        args.planner or pipeline.PLANNER_PATH, args.seed,
+                                        args.workers, args.overwrite, not args.quiet,
                                         PerceptionConfig(max_agents=args.max_agents))
         print(f'wrote {args.out}: {summary["frames_per_s"]:.1f} frames/s')
         _print_summary(summary)
