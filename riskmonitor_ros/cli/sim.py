@@ -23,6 +23,12 @@ def _common(parser, planner=True):
     parser.add_argument('--quiet', action='store_true', help='no progress bars')
 
 
+def _expert_arg(parser):
+    parser.add_argument('--expert', choices=scenarios.EXPERTS, default=pipeline.EXPERT,
+                        help="the driver the planner imitates: highway-env's IDM, or IDM that "
+                             'also yields to road users predicted to cross its path')
+
+
 def _scenario_args(parser, runs):
     parser.add_argument('--split', choices=scenarios.SPLITS, default='test',
                         help='which scenes: train, val and test scenes are disjoint')
@@ -59,7 +65,7 @@ def add_arguments(parser):
     _common(gen)
     tp = sub.add_parser('train-planner', formatter_class=FORMATTER,
                         help='collect expert runs and train the planner',
-                        description='Collect expert (IDM) runs on the nominal train and val '
+                        description='Collect expert runs on the nominal train and val '
                                     'scenes and train the planner on them.')
     tp.add_argument('--out', type=Path, required=True, help='planner weights to write')
     tp.add_argument('--runs-per-scene', type=argtypes.positive_int,
@@ -67,6 +73,7 @@ def add_arguments(parser):
                     help='expert runs per nominal train scene')
     tp.add_argument('--epochs', type=argtypes.positive_int, default=pipeline.PLANNER_EPOCHS,
                     help='training epochs')
+    _expert_arg(tp)
     _common(tp, planner=False)
     regen = sub.add_parser('regenerate', formatter_class=FORMATTER,
                            help='rebuild planner, datasets, checkpoint and samples from scratch',
@@ -82,6 +89,7 @@ def add_arguments(parser):
                             'runs and training a planner (default: train one)')
     regen.add_argument('--monitor-epochs', type=argtypes.positive_int, default=20,
                        help='RiskMonitor training epochs')
+    _expert_arg(regen)
     regen.add_argument('--install', action='store_true',
                        help='copy planner, checkpoint and sample bags over the committed ones')
     _common(regen, planner=False)
@@ -130,7 +138,7 @@ def main(args):
     if args.sim_command == 'train-planner':
         runs = {**pipeline.EXPERT_RUNS_PER_SCENE, 'train': args.runs_per_scene}
         info = pipeline.train_default_planner(args.out, runs, args.seed, args.workers,
-                                              args.epochs, not args.quiet)
+                                              args.epochs, not args.quiet, args.expert)
         expert = info['expert']
         print(f'expert: {expert["train"]["frames"]} train frames '
               f'({expert["train"]["collided_runs"]} runs collided), '
@@ -139,6 +147,6 @@ def main(args):
         return 0
     figures = pipeline.regenerate(args.out, args.scale, args.seed, args.workers,
                                   args.planner_epochs, args.monitor_epochs, args.install,
-                                  not args.quiet, args.planner)
+                                  not args.quiet, args.planner, args.expert)
     print(json.dumps(figures, indent=2, sort_keys=True))
     return 0

@@ -129,19 +129,18 @@ def drive_interval(world, tracker, brake, substeps):
 
 def run_episode(scene, seed, model=None, brake_source=None, perception_cfg=PerceptionConfig(),
                 controller_cfg=ControllerConfig(), route_points=10, route_spacing_m=5.0,
-                step_s=0.5):
-    """Run one episode; model None drives the expert (highway-env's IDM) instead of a planner.
+                step_s=0.5, expert='idm'):
+    """Run one episode; model None lets the expert driver `expert` drive instead of a planner.
 
     brake_source(FrameOutput, FrameContext) -> bool is asked after each planner frame; True
     applies the maximum deceleration over the next control interval.
     """
     from riskmonitor_ros.sim.world import World
 
-    expert = model is None
     if model is not None:
         route_points, route_spacing_m = model.cfg.route_points, model.cfg.route_spacing_m
         step_s = model.cfg.step_s
-    world = World(scene, seed, expert=expert)
+    world = World(scene, seed, expert=expert if model is None else None)
     rng = np.random.default_rng([int(seed), 11])
     tracker = WaypointTracker(controller_cfg, step_s)
     run = RunResult(scene.name, scene.kind, int(seed))
@@ -161,7 +160,7 @@ def run_episode(scene, seed, model=None, brake_source=None, perception_cfg=Perce
         run.perceived.append(perceived)
         run.inputs.append(inputs)
         brake = False
-        if not expert:
+        if model is not None:
             out = infer(model, *inputs, perceived, world.time)
             run.outputs.append(out)
             tracker.set_plan(out.plan_waypoints, ego.position, ego.heading, world.time)
@@ -169,14 +168,14 @@ def run_episode(scene, seed, model=None, brake_source=None, perception_cfg=Perce
                 context = FrameContext(len(run.outputs) - 1, world.time, float(ego.speed), world)
                 brake = bool(brake_source(out, context))
         run.braked.append(brake)
-        crash = drive_interval(world, None if expert else tracker, brake, substeps)
+        crash = drive_interval(world, tracker if model is not None else None, brake, substeps)
         if crash is not None:
             run.collided = True
             run.collision_time_s, run.impact_speed = crash
         if run.collided:
             break
     run.states.append(world.agent_states())
-    if not expert:
+    if model is not None:
         plans = np.stack([o.plan_waypoints for o in run.outputs])
         run.collision_loss = labels.label_run(plans, run.states,
                                               [p[:3] for p in run.ego_poses], to_ego_frame)

@@ -1,6 +1,6 @@
 """Regenerate the benchmark world's artefacts from scratch, deterministically under one seed.
 
-1. expert runs (highway-env's IDM) on the nominal train and val scenes;
+1. expert runs (an expert driver of sim/expert.py) on the nominal train and val scenes;
 2. the planner, trained on them (imitation + motion + collision losses);
 3. closed-loop token bags of the planner, one per split and set (no brake);
 4. the default RiskMonitor checkpoint, `riskmonitor train` on the train bags, evaluated on the
@@ -32,6 +32,7 @@ DATASET_RUNS = {
 }
 EXPERT_RUNS_PER_SCENE = {'train': 100, 'val': 8}
 PLANNER_EPOCHS = 10
+EXPERT = 'idm'  # the expert driver the shipped planner imitates (sim/expert.py)
 SAMPLE_MAX_AGENTS = 4  # keeps the committed sample bags at a few MB
 SAMPLE_RUNS = {'train': 2, 'val': 0, 'test': 1}  # runs per scene of the split
 
@@ -41,16 +42,18 @@ def _scaled(n, scale):
 
 
 def train_default_planner(path, expert_runs=EXPERT_RUNS_PER_SCENE, seed=0, workers=2,
-                          epochs=PLANNER_EPOCHS, progress=True):
+                          epochs=PLANNER_EPOCHS, progress=True, expert=EXPERT):
     """Collect expert runs, train the planner on them and write it to path; return its info.
 
-    expert_runs: expert runs per nominal scene of the 'train' and the 'val' split.
+    expert_runs: expert runs per nominal scene of the 'train' and the 'val' split; expert: the
+    expert driver's name (sim/expert.py).
     """
     counts, expert = {}, {}
     for split, runs in expert_runs.items():
         names = [s.name for s in scenarios.select(split, 'nominal')]
         expert[split], collisions = train_planner.collect_expert(
-            names, runs, seed + (split == 'val'), workers=workers, progress=progress)
+            names, runs, seed + (split == 'val'), workers=workers, progress=progress,
+            expert=expert)
         counts[split] = {'runs': len(names) * runs, 'frames': len(expert[split]),
                          'collided_runs': collisions}
     threads = torch.get_num_threads()
@@ -61,16 +64,18 @@ def train_default_planner(path, expert_runs=EXPERT_RUNS_PER_SCENE, seed=0, worke
                                                  settings, progress=progress)
     finally:
         torch.set_num_threads(threads)
-    info = {'settings': settings.to_dict(), 'log': log, 'expert': counts}
+    info = {'settings': settings.to_dict(), 'log': log, 'expert': counts,
+            'expert_driver': expert}
     save_planner(path, model, info)
     return info
 
 
 def regenerate(out_dir, scale=1.0, seed=0, workers=2, planner_epochs=PLANNER_EPOCHS,
-               monitor_epochs=20, install=False, progress=True, planner=None):
+               monitor_epochs=20, install=False, progress=True, planner=None, expert=EXPERT):
     """Run the whole pipeline into out_dir; return the figures (also in out_dir/figures.json).
 
-    planner: weights of an already trained planner to use instead of steps 1-2.
+    planner: weights of an already trained planner to use instead of steps 1-2; expert: the
+    expert driver of step 1.
     """
     from riskmonitor_ros.cli.main import main as riskmonitor
 
@@ -81,7 +86,7 @@ def regenerate(out_dir, scale=1.0, seed=0, workers=2, planner_epochs=PLANNER_EPO
     if planner is None:
         runs = {split: _scaled(n, scale) for split, n in EXPERT_RUNS_PER_SCENE.items()}
         info = train_default_planner(planner_path, runs, seed, workers, planner_epochs,
-                                     progress)
+                                     progress, expert)
     else:
         _, info = load_planner(planner)  # checks the file before it is used
         if Path(planner).resolve() != planner_path.resolve():

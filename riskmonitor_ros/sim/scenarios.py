@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 KINDS = ('stationary', 'frontal', 'side', 'nominal')
 CRITICAL_KINDS = KINDS[:3]
 SPLITS = ('train', 'val', 'test')
+EXPERTS = ('idm', 'yielding')  # the expert drivers the planner can imitate (sim/expert.py)
 
 
 @dataclass(frozen=True)

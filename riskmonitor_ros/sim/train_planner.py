@@ -1,10 +1,11 @@
-"""Train the planner by imitation of highway-env's IDM driver, plus motion and collision losses.
+"""Train the planner by imitation of an expert driver, plus motion and collision losses.
 
-Expert runs drive the nominal training scenes with an `IDMVehicle` ego (no lane changes) under
-the same perception errors the planner meets. Per frame the targets are the expert's own next
-3 s (imitation), every perceived agent's true next 3 s (winner-takes-all motion loss over the
-modes plus a cross-entropy on the winning mode's score) and all agents' true future boxes (the
-UniAD-style collision loss of the plan, labels.collision_loss, 1 m safety distance).
+Expert runs drive the nominal training scenes with an expert ego of `sim/expert.py` (IDM, or
+IDM that yields; no lane changes) under the same perception errors the planner meets. Per
+frame the targets are the expert's own next 3 s (imitation), every perceived agent's true next
+3 s (winner-takes-all motion loss over the modes plus a cross-entropy on the winning mode's
+score) and all agents' true future boxes (the UniAD-style collision loss of the plan,
+labels.collision_loss, 1 m safety distance).
 """
 from dataclasses import asdict, dataclass
 import multiprocessing
@@ -73,14 +74,16 @@ def frame_samples(run, n_steps):
 
 def _expert_task(task):
     torch.set_num_threads(1)
-    name, seed, n_steps = task
-    run = run_episode(scenarios.scene(name), seed, model=None)
+    name, seed, n_steps, expert = task
+    run = run_episode(scenarios.scene(name), seed, model=None, expert=expert)
     return frame_samples(run, n_steps), run.collided
 
 
-def collect_expert(scene_names, runs_per_scene, seed, n_steps=6, workers=2, progress=True):
+def collect_expert(scene_names, runs_per_scene, seed, n_steps=6, workers=2, progress=True,
+                   expert='idm'):
     """Return (samples, expert collision count) of expert runs over the named scenes."""
-    tasks = [(name, int(np.random.SeedSequence([seed, k, r]).generate_state(1)[0]), n_steps)
+    tasks = [(name, int(np.random.SeedSequence([seed, k, r]).generate_state(1)[0]), n_steps,
+              expert)
              for k, name in enumerate(scene_names) for r in range(runs_per_scene)]
     samples, collisions = [], 0
     ctx = multiprocessing.get_context('spawn' if workers > 1 else None)

@@ -1,8 +1,8 @@
 """Scenario construction on highway-env: a scene's road, traffic, ego vehicle and scripted actors.
 
 highway-env builds the road (and for nominal scenes its own traffic); the world then replaces
-the environment's ego by ours, a kinematic `Vehicle` driven by our controller (or an
-`IDMVehicle`, the expert driver), places the scene's actors and steps the road's simulation.
+the environment's ego by ours, a kinematic `Vehicle` driven by our controller (or one of the
+expert drivers of `sim/expert.py`), places the scene's actors and steps the road's simulation.
 """
 from dataclasses import dataclass
 import warnings
@@ -10,6 +10,7 @@ import warnings
 import numpy as np
 
 from riskmonitor_ros.extras import missing_extra
+from riskmonitor_ros.sim.expert import expert_class
 
 try:
     import gymnasium as gym
@@ -93,7 +94,8 @@ def route_polyline(network, route, start_index, s, n_points, spacing_m):
 class World:
     """A running scene: the road, our ego vehicle, its route and the scene's scripted actors."""
 
-    def __init__(self, scene, seed, expert=False):
+    def __init__(self, scene, seed, expert=None):
+        """expert: None, our controller drives the ego; or the name of an expert driver."""
         self.scene = scene
         self.rng = np.random.default_rng([int(seed), 7])  # jitter; the env has its own stream
         self.env = make_env(scene, seed)
@@ -101,6 +103,7 @@ class World:
         self.network = self.road.network
         self.time = 0.0
         self.expert = expert
+        self._expert_class = expert_class(expert) if expert else None
         self._ids = {}
         self._next_spawn = SPAWN_PERIOD_S
         self._drift = None
@@ -118,10 +121,10 @@ class World:
         self.route_index = 0
         position, heading = lane.position(s, 0.0), lane.heading_at(s)
         if self.expert:
-            self.ego = IDMVehicle(self.road, position, heading, speed,
-                                  target_lane_index=tuple(lane_index),
-                                  target_speed=self.scene.ego_speed,
-                                  route=list(self.route), enable_lane_change=False)
+            self.ego = self._expert_class(self.road, position, heading, speed,
+                                          target_lane_index=tuple(lane_index),
+                                          target_speed=self.scene.ego_speed,
+                                          route=list(self.route), enable_lane_change=False)
         else:
             self.ego = Vehicle(self.road, position, heading, speed)
         self.target_speed = float(self.scene.ego_speed)
