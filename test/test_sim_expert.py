@@ -91,3 +91,17 @@ def test_expert_runs_for_planner_training_follow_the_chosen_expert():
     assert np.array_equal(idm[0]['ego'], yielding[0]['ego'])  # the same run's first frame
     targets = [np.concatenate([s['expert'] for s in r]) for r in (idm, yielding)]
     assert len(targets[0]) != len(targets[1]) or not np.allclose(*targets)
+
+
+def test_planner_training_pipeline_records_and_uses_its_expert(tmp_path):
+    from riskmonitor_ros.sim import pipeline
+    from riskmonitor_ros.sim.planner import load_planner
+
+    path = tmp_path / 'planner.safetensors'
+    info = pipeline.train_default_planner(path, {'train': 1, 'val': 1}, seed=0, workers=1,
+                                          epochs=1, progress=False, expert='yielding')
+    n_train = len(scenarios.select('train', 'nominal'))
+    assert info['expert_driver'] == 'yielding'
+    assert info['expert']['train']['runs'] == n_train and info['expert']['train']['frames'] > 0
+    assert info['expert']['val']['frames'] > 0
+    assert load_planner(path)[1]['expert_driver'] == 'yielding'

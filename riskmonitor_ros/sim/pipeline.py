@@ -48,20 +48,20 @@ def train_default_planner(path, expert_runs=EXPERT_RUNS_PER_SCENE, seed=0, worke
     expert_runs: expert runs per nominal scene of the 'train' and the 'val' split; expert: the
     expert driver's name (sim/expert.py).
     """
-    counts, expert = {}, {}
+    counts, samples = {}, {}
     for split, runs in expert_runs.items():
         names = [s.name for s in scenarios.select(split, 'nominal')]
-        expert[split], collisions = train_planner.collect_expert(
+        samples[split], collisions = train_planner.collect_expert(
             names, runs, seed + (split == 'val'), workers=workers, progress=progress,
             expert=expert)
-        counts[split] = {'runs': len(names) * runs, 'frames': len(expert[split]),
+        counts[split] = {'runs': len(names) * runs, 'frames': len(samples[split]),
                          'collided_runs': collisions}
     threads = torch.get_num_threads()
     torch.set_num_threads(max(1, workers))
     settings = train_planner.PlannerTrainSettings(epochs=epochs, seed=seed)
     try:
-        model, log = train_planner.train_planner(expert['train'], expert['val'], PlannerConfig(),
-                                                 settings, progress=progress)
+        model, log = train_planner.train_planner(samples['train'], samples['val'],
+                                                 PlannerConfig(), settings, progress=progress)
     finally:
         torch.set_num_threads(threads)
     info = {'settings': settings.to_dict(), 'log': log, 'expert': counts,

@@ -103,7 +103,7 @@ class World:
         self.network = self.road.network
         self.time = 0.0
         self.expert = expert
-        self._expert_class = expert_class(expert) if expert else None
+        self._expert_class = None if expert is None else expert_class(expert)
         self._ids = {}
         self._next_spawn = SPAWN_PERIOD_S
         self._drift = None
@@ -120,7 +120,7 @@ class World:
         self.route = build_route(self.network, lane_index, destination)
         self.route_index = 0
         position, heading = lane.position(s, 0.0), lane.heading_at(s)
-        if self.expert:
+        if self._expert_class is not None:
             self.ego = self._expert_class(self.road, position, heading, speed,
                                           target_lane_index=tuple(lane_index),
                                           target_speed=self.scene.ego_speed,
