@@ -115,11 +115,14 @@ def main(args):
         clock_hz=args.clock, qos_overrides=load_qos_overrides(args.qos_profile_overrides_path),
         start_paused=args.start_paused, timing=args.timing)
     infos = [bag.read_info(p, allow_truncated=True) for p in args.bags]
-    # Our own signal handling: Ctrl-C and SIGTERM stop playback between two messages.
+    # Our own signal handling: Ctrl-C and SIGTERM stop playback between two messages. Both only
+    # set the player's stop flag: a KeyboardInterrupt raised where Python ignores exceptions
+    # (a generator being finalised as a loop starts over) would be lost, and --loop go on.
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node('riskmonitor_replay')
     player = Player(node, settings)
-    signal.signal(signal.SIGTERM, lambda *_: player.stop())
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: player.stop())
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)
@@ -136,9 +139,6 @@ def main(args):
         with tqdm(total=total, unit='msg', desc='replay', disable=args.quiet) as progress:
             report = player.play(args.bags, progress)
         late = player.wait_for_delivery()
-    except KeyboardInterrupt:
-        player.stop()
-        report, late = player.report, []
     finally:
         stop_keys.set()
         executor.shutdown()
