@@ -14,6 +14,7 @@ accelerations, and it brakes to a stop but never reverses.
 import numpy as np
 
 from riskmonitor_ros.extras import missing_extra
+from riskmonitor_ros.sim.episode import SIM_DT_S
 from riskmonitor_ros.sim.scenarios import EXPERTS
 
 try:
@@ -28,7 +29,6 @@ MIN_LOOK_SPEED = 3.0  # m/s
 STANDOFF_M = 3.0  # the virtual stopped vehicle stands this far before the conflict point
 SAME_LANE_HEADING_RAD = np.radians(20.0)
 SAME_LANE_OFFSET_M = 2.5
-CONTROL_DT_S = 0.1  # the world's simulation step
 
 
 class YieldingIDMVehicle(IDMVehicle):
@@ -81,7 +81,7 @@ class YieldingIDMVehicle(IDMVehicle):
         acc = super().acceleration(ego_vehicle, front_vehicle, rear_vehicle)
         if ego_vehicle is self:
             acc = min(acc, self.yielding_acceleration())
-            acc = max(acc, -max(self.speed, 0.0) / CONTROL_DT_S)  # stop, never reverse
+            acc = max(acc, -max(self.speed, 0.0) / SIM_DT_S)  # stop, never reverse
         return acc
 
 

@@ -102,7 +102,6 @@ class World:
         self.road = self.env.road
         self.network = self.road.network
         self.time = 0.0
-        self.expert = expert
         self._expert_class = None if expert is None else expert_class(expert)
         self._ids = {}
         self._next_spawn = SPAWN_PERIOD_S
