@@ -32,7 +32,7 @@ DATASET_RUNS = {
 }
 EXPERT_RUNS_PER_SCENE = {'train': 100, 'val': 8}
 PLANNER_EPOCHS = 10
-EXPERT = 'idm'  # the expert driver the shipped planner imitates (sim/expert.py)
+EXPERT = 'yielding'  # the expert driver the shipped planner imitates (sim/expert.py)
 SAMPLE_MAX_AGENTS = 4  # keeps the committed sample bags at a few MB
 SAMPLE_RUNS = {'train': 2, 'val': 0, 'test': 1}  # runs per scene of the split
 

@@ -106,6 +106,12 @@ SCENES = (
     _nominal('two-way', 'train', 'two-way-v0', 20.0),
     _nominal('two-way-slow', 'val', 'two-way-v0', 18.0),
     _nominal('two-way-fast', 'test', 'two-way-v0', 22.0),
+    # The other two intersection manoeuvres in train, as nuScenes' train scenes hold every kind
+    # of turn. Appended last so that the scenes above keep their run seeds.
+    _nominal('intersection-straight-busy', 'train', 'intersection-v1', 9.0, destination='o2',
+             initial_vehicle_count=7, spawn_probability=0.35),
+    _nominal('intersection-right-quiet', 'train', 'intersection-v1', 9.0, destination='o3',
+             initial_vehicle_count=4, spawn_probability=0.2),
 )
 SCENES_BY_NAME = {s.name: s for s in SCENES}
 
