@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 195000000000
+    nanoseconds: 195500000000
   starting_time:
     nanoseconds_since_epoch: 1700000000000000000
-  message_count: 1337
+  message_count: 1344
   topics_with_message_count:
   - topic_metadata:
       name: /planner/plan_token
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 191
+    message_count: 192
   - topic_metadata:
       name: /planner/motion_tokens
       type: sensor_msgs/msg/Image
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 191
+    message_count: 192
   - topic_metadata:
       name: /planner/collision_loss
       type: sensor_msgs/msg/Image
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 191
+    message_count: 192
   - topic_metadata:
       name: /planner/plan_waypoints
       type: sensor_msgs/msg/Image
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 191
+    message_count: 192
   - topic_metadata:
       name: /planner/agent_trajectories
       type: sensor_msgs/msg/Image
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 191
+    message_count: 192
   - topic_metadata:
       name: /planner/mode_scores
       type: sensor_msgs/msg/Image
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 191
+    message_count: 192
   - topic_metadata:
       name: /planner/agent_boxes
       type: sensor_msgs/msg/Image
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 191
+    message_count: 192
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -170,8 +170,8 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 1700000000000000000
     duration:
-      nanoseconds: 195000000000
-    message_count: 1337
+      nanoseconds: 195500000000
+    message_count: 1344
   custom_data:
     riskmonitor.planner: riskmonitor-sim-planner
     riskmonitor.d: '256'
@@ -184,44 +184,47 @@ rosbag2_bagfile_information:
       0.15, "heading_noise_rad": 0.05, "latency_s": 0.15, "max_agents": 4, "miss_prob_far":
       0.25, "miss_prob_near": 0.03, "position_noise_m": 0.25, "position_noise_per_m":
       0.01, "range_ahead_m": 80.0, "range_behind_m": 30.0, "range_side_m": 40.0, "size_noise_m":
-      0.15, "speed_noise_mps": 0.5}, "weights_sha256": "e4dd4fcff1297684d0874cdc876d2903c86adb1dd928c47ffc9004b76bc1492c"}'
+      0.15, "speed_noise_mps": 0.5}, "weights_sha256": "d650b6b82dddb1b9078a37bb9557a20d6d3cb59ef3922029120ba33fd855d769"}'
     riskmonitor.runs: '[{"run": 0, "scenario_type": "stationary", "scene": "stationary-2lane-obstacle-23",
-      "seed": 1785571870, "frames": 9, "collided": true, "collision_time_s": 4.2,
-      "collision_frames": 6, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000000000000000,
-      "end_ns": 1700000004000000000}, {"run": 1, "scenario_type": "stationary", "scene":
-      "stationary-3lane-traffic-30", "seed": 2397965499, "frames": 11, "collided":
-      true, "collision_time_s": 5.3, "collision_frames": 6, "offroad_frames": 0, "brake_frames":
-      0, "start_ns": 1700000014500000000, "end_ns": 1700000019500000000}, {"run":
-      2, "scenario_type": "frontal", "scene": "frontal-18-22", "seed": 4291077555,
-      "frames": 8, "collided": true, "collision_time_s": 3.8, "collision_frames":
-      6, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000030000000000,
+      "seed": 1785571870, "frames": 9, "collided": true, "collision_time_s": 4.1,
+      "impact_speed": 20.23722539626032, "collision_frames": 0, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000000000000000, "end_ns": 1700000004000000000},
+      {"run": 1, "scenario_type": "stationary", "scene": "stationary-3lane-traffic-30",
+      "seed": 2397965499, "frames": 11, "collided": true, "collision_time_s": 5.5,
+      "impact_speed": 19.010691983692784, "collision_frames": 6, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000014500000000, "end_ns": 1700000019500000000},
+      {"run": 2, "scenario_type": "frontal", "scene": "frontal-18-22", "seed": 4291077555,
+      "frames": 8, "collided": true, "collision_time_s": 3.8, "impact_speed": 37.12005741877495,
+      "collision_frames": 6, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000030000000000,
       "end_ns": 1700000033500000000}, {"run": 3, "scenario_type": "frontal", "scene":
       "frontal-27-15", "seed": 3355492429, "frames": 10, "collided": true, "collision_time_s":
-      4.6, "collision_frames": 0, "offroad_frames": 0, "brake_frames": 0, "start_ns":
-      1700000044000000000, "end_ns": 1700000048500000000}, {"run": 4, "scenario_type":
-      "side", "scene": "side-left-12-8", "seed": 2278911836, "frames": 14, "collided":
-      true, "collision_time_s": 7.0, "collision_frames": 6, "offroad_frames": 0, "brake_frames":
-      0, "start_ns": 1700000059000000000, "end_ns": 1700000065500000000}, {"run":
-      5, "scenario_type": "side", "scene": "side-right-8-11", "seed": 1044941946,
-      "frames": 10, "collided": true, "collision_time_s": 5.0, "collision_frames":
-      6, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000076000000000,
-      "end_ns": 1700000080500000000}, {"run": 6, "scenario_type": "nominal", "scene":
-      "highway-4lane-dense", "seed": 2402095311, "frames": 9, "collided": true, "collision_time_s":
-      4.2, "collision_frames": 6, "offroad_frames": 0, "brake_frames": 0, "start_ns":
-      1700000091000000000, "end_ns": 1700000095000000000}, {"run": 7, "scenario_type":
-      "nominal", "scene": "merge-fast", "seed": 2455045870, "frames": 30, "collided":
-      false, "collision_time_s": -1.0, "collision_frames": 0, "offroad_frames": 0,
-      "brake_frames": 0, "start_ns": 1700000105500000000, "end_ns": 1700000120000000000},
-      {"run": 8, "scenario_type": "nominal", "scene": "roundabout-west", "seed": 2053313588,
-      "frames": 30, "collided": false, "collision_time_s": -1.0, "collision_frames":
-      0, "offroad_frames": 2, "brake_frames": 0, "start_ns": 1700000130500000000,
-      "end_ns": 1700000145000000000}, {"run": 9, "scenario_type": "nominal", "scene":
-      "intersection-right", "seed": 376479035, "frames": 30, "collided": false, "collision_time_s":
-      -1.0, "collision_frames": 10, "offroad_frames": 7, "brake_frames": 0, "start_ns":
-      1700000155500000000, "end_ns": 1700000170000000000}, {"run": 10, "scenario_type":
-      "nominal", "scene": "two-way-fast", "seed": 4110742486, "frames": 30, "collided":
-      false, "collision_time_s": -1.0, "collision_frames": 0, "offroad_frames": 0,
-      "brake_frames": 0, "start_ns": 1700000180500000000, "end_ns": 1700000195000000000}]'
+      4.6, "impact_speed": 35.85034429136317, "collision_frames": 0, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000044000000000, "end_ns": 1700000048500000000},
+      {"run": 4, "scenario_type": "side", "scene": "side-left-12-8", "seed": 2278911836,
+      "frames": 15, "collided": true, "collision_time_s": 7.2, "impact_speed": 12.451660678893298,
+      "collision_frames": 6, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000059000000000,
+      "end_ns": 1700000066000000000}, {"run": 5, "scenario_type": "side", "scene":
+      "side-right-8-11", "seed": 1044941946, "frames": 11, "collided": true, "collision_time_s":
+      5.1, "impact_speed": 14.196769524305486, "collision_frames": 7, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000076500000000, "end_ns": 1700000081500000000},
+      {"run": 6, "scenario_type": "nominal", "scene": "highway-4lane-dense", "seed":
+      2402095311, "frames": 8, "collided": true, "collision_time_s": 4.0, "impact_speed":
+      7.964612475888253, "collision_frames": 6, "offroad_frames": 0, "brake_frames":
+      0, "start_ns": 1700000092000000000, "end_ns": 1700000095500000000}, {"run":
+      7, "scenario_type": "nominal", "scene": "merge-fast", "seed": 2455045870, "frames":
+      30, "collided": false, "collision_time_s": -1.0, "impact_speed": 0.0, "collision_frames":
+      0, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000106000000000,
+      "end_ns": 1700000120500000000}, {"run": 8, "scenario_type": "nominal", "scene":
+      "roundabout-west", "seed": 2053313588, "frames": 30, "collided": false, "collision_time_s":
+      -1.0, "impact_speed": 0.0, "collision_frames": 0, "offroad_frames": 2, "brake_frames":
+      0, "start_ns": 1700000131000000000, "end_ns": 1700000145500000000}, {"run":
+      9, "scenario_type": "nominal", "scene": "intersection-right", "seed": 376479035,
+      "frames": 30, "collided": false, "collision_time_s": -1.0, "impact_speed": 0.0,
+      "collision_frames": 1, "offroad_frames": 2, "brake_frames": 0, "start_ns": 1700000156000000000,
+      "end_ns": 1700000170500000000}, {"run": 10, "scenario_type": "nominal", "scene":
+      "two-way-fast", "seed": 4110742486, "frames": 30, "collided": false, "collision_time_s":
+      -1.0, "impact_speed": 0.0, "collision_frames": 0, "offroad_frames": 0, "brake_frames":
+      0, "start_ns": 1700000181000000000, "end_ns": 1700000195500000000}]'
     riskmonitor.split: test
     riskmonitor.set: all
     riskmonitor.seed: '0'

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 505500000000
+    nanoseconds: 602500000000
   starting_time:
     nanoseconds_since_epoch: 1700000000000000000
-  message_count: 3304
+  message_count: 4102
   topics_with_message_count:
   - topic_metadata:
       name: /planner/plan_token
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 472
+    message_count: 586
   - topic_metadata:
       name: /planner/motion_tokens
       type: sensor_msgs/msg/Image
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 472
+    message_count: 586
   - topic_metadata:
       name: /planner/collision_loss
       type: sensor_msgs/msg/Image
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 472
+    message_count: 586
   - topic_metadata:
       name: /planner/plan_waypoints
       type: sensor_msgs/msg/Image
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 472
+    message_count: 586
   - topic_metadata:
       name: /planner/agent_trajectories
       type: sensor_msgs/msg/Image
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 472
+    message_count: 586
   - topic_metadata:
       name: /planner/mode_scores
       type: sensor_msgs/msg/Image
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 472
+    message_count: 586
   - topic_metadata:
       name: /planner/agent_boxes
       type: sensor_msgs/msg/Image
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 472
+    message_count: 586
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -170,8 +170,8 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 1700000000000000000
     duration:
-      nanoseconds: 505500000000
-    message_count: 3304
+      nanoseconds: 602500000000
+    message_count: 4102
   custom_data:
     riskmonitor.planner: riskmonitor-sim-planner
     riskmonitor.d: '256'
@@ -184,101 +184,123 @@ rosbag2_bagfile_information:
       0.15, "heading_noise_rad": 0.05, "latency_s": 0.15, "max_agents": 4, "miss_prob_far":
       0.25, "miss_prob_near": 0.03, "position_noise_m": 0.25, "position_noise_per_m":
       0.01, "range_ahead_m": 80.0, "range_behind_m": 30.0, "range_side_m": 40.0, "size_noise_m":
-      0.15, "speed_noise_mps": 0.5}, "weights_sha256": "e4dd4fcff1297684d0874cdc876d2903c86adb1dd928c47ffc9004b76bc1492c"}'
+      0.15, "speed_noise_mps": 0.5}, "weights_sha256": "d650b6b82dddb1b9078a37bb9557a20d6d3cb59ef3922029120ba33fd855d769"}'
     riskmonitor.runs: '[{"run": 0, "scenario_type": "stationary", "scene": "stationary-2lane-20",
-      "seed": 1085013212, "frames": 10, "collided": true, "collision_time_s": 5.0,
-      "collision_frames": 5, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000000000000000,
-      "end_ns": 1700000004500000000}, {"run": 1, "scenario_type": "stationary", "scene":
-      "stationary-3lane-obstacle-25", "seed": 3986029832, "frames": 10, "collided":
-      true, "collision_time_s": 4.7, "collision_frames": 6, "offroad_frames": 0, "brake_frames":
-      0, "start_ns": 1700000015000000000, "end_ns": 1700000019500000000}, {"run":
-      2, "scenario_type": "stationary", "scene": "stationary-3lane-traffic-28", "seed":
-      1270160001, "frames": 10, "collided": true, "collision_time_s": 5.0, "collision_frames":
-      6, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000030000000000,
-      "end_ns": 1700000034500000000}, {"run": 3, "scenario_type": "frontal", "scene":
-      "frontal-20-15", "seed": 352160367, "frames": 8, "collided": true, "collision_time_s":
-      3.9, "collision_frames": 6, "offroad_frames": 0, "brake_frames": 0, "start_ns":
-      1700000045000000000, "end_ns": 1700000048500000000}, {"run": 4, "scenario_type":
-      "frontal", "scene": "frontal-25-20", "seed": 2505102203, "frames": 8, "collided":
-      true, "collision_time_s": 3.7, "collision_frames": 0, "offroad_frames": 0, "brake_frames":
-      0, "start_ns": 1700000059000000000, "end_ns": 1700000062500000000}, {"run":
-      5, "scenario_type": "frontal", "scene": "frontal-15-25", "seed": 1268521104,
-      "frames": 7, "collided": true, "collision_time_s": 3.5, "collision_frames":
-      6, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000073000000000,
-      "end_ns": 1700000076000000000}, {"run": 6, "scenario_type": "side", "scene":
-      "side-left-10-10", "seed": 207824712, "frames": 13, "collided": true, "collision_time_s":
-      6.2, "collision_frames": 3, "offroad_frames": 0, "brake_frames": 0, "start_ns":
-      1700000086500000000, "end_ns": 1700000092500000000}, {"run": 7, "scenario_type":
-      "side", "scene": "side-right-12-9", "seed": 3014538707, "frames": 12, "collided":
-      true, "collision_time_s": 6.0, "collision_frames": 6, "offroad_frames": 0, "brake_frames":
-      0, "start_ns": 1700000103000000000, "end_ns": 1700000108500000000}, {"run":
-      8, "scenario_type": "side", "scene": "side-left-9-13", "seed": 113072221, "frames":
-      10, "collided": true, "collision_time_s": 4.8, "collision_frames": 6, "offroad_frames":
-      0, "brake_frames": 0, "start_ns": 1700000119000000000, "end_ns": 1700000123500000000},
+      "seed": 1085013212, "frames": 10, "collided": true, "collision_time_s": 4.6,
+      "impact_speed": 13.523636345794376, "collision_frames": 6, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000000000000000, "end_ns": 1700000004500000000},
+      {"run": 1, "scenario_type": "stationary", "scene": "stationary-3lane-obstacle-25",
+      "seed": 3986029832, "frames": 10, "collided": true, "collision_time_s": 4.6,
+      "impact_speed": 22.289102046901068, "collision_frames": 1, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000015000000000, "end_ns": 1700000019500000000},
+      {"run": 2, "scenario_type": "stationary", "scene": "stationary-3lane-traffic-28",
+      "seed": 1270160001, "frames": 10, "collided": true, "collision_time_s": 5.0,
+      "impact_speed": 21.987000512916186, "collision_frames": 4, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000030000000000, "end_ns": 1700000034500000000},
+      {"run": 3, "scenario_type": "frontal", "scene": "frontal-20-15", "seed": 352160367,
+      "frames": 8, "collided": true, "collision_time_s": 3.9, "impact_speed": 31.183143221286656,
+      "collision_frames": 6, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000045000000000,
+      "end_ns": 1700000048500000000}, {"run": 4, "scenario_type": "frontal", "scene":
+      "frontal-25-20", "seed": 2505102203, "frames": 8, "collided": true, "collision_time_s":
+      3.7, "impact_speed": 43.10478256015476, "collision_frames": 0, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000059000000000, "end_ns": 1700000062500000000},
+      {"run": 5, "scenario_type": "frontal", "scene": "frontal-15-25", "seed": 1268521104,
+      "frames": 8, "collided": true, "collision_time_s": 3.6, "impact_speed": 41.429905710051166,
+      "collision_frames": 6, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000073000000000,
+      "end_ns": 1700000076500000000}, {"run": 6, "scenario_type": "side", "scene":
+      "side-left-10-10", "seed": 207824712, "frames": 12, "collided": true, "collision_time_s":
+      6.0, "impact_speed": 12.695847913788915, "collision_frames": 6, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000087000000000, "end_ns": 1700000092500000000},
+      {"run": 7, "scenario_type": "side", "scene": "side-right-12-9", "seed": 3014538707,
+      "frames": 13, "collided": true, "collision_time_s": 6.4, "impact_speed": 11.90427050960825,
+      "collision_frames": 0, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000103000000000,
+      "end_ns": 1700000109000000000}, {"run": 8, "scenario_type": "side", "scene":
+      "side-left-9-13", "seed": 113072221, "frames": 10, "collided": true, "collision_time_s":
+      4.7, "impact_speed": 14.412926064233043, "collision_frames": 6, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000119500000000, "end_ns": 1700000124000000000},
       {"run": 9, "scenario_type": "nominal", "scene": "highway-3lane", "seed": 206606709,
-      "frames": 30, "collided": false, "collision_time_s": -1.0, "collision_frames":
-      0, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000134000000000,
-      "end_ns": 1700000148500000000}, {"run": 10, "scenario_type": "nominal", "scene":
+      "frames": 30, "collided": false, "collision_time_s": -1.0, "impact_speed": 0.0,
+      "collision_frames": 0, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000134500000000,
+      "end_ns": 1700000149000000000}, {"run": 10, "scenario_type": "nominal", "scene":
       "merge", "seed": 1590501032, "frames": 30, "collided": false, "collision_time_s":
-      -1.0, "collision_frames": 0, "offroad_frames": 0, "brake_frames": 0, "start_ns":
-      1700000159000000000, "end_ns": 1700000173500000000}, {"run": 11, "scenario_type":
-      "nominal", "scene": "roundabout-north", "seed": 2755400648, "frames": 30, "collided":
-      false, "collision_time_s": -1.0, "collision_frames": 5, "offroad_frames": 3,
-      "brake_frames": 0, "start_ns": 1700000184000000000, "end_ns": 1700000198500000000},
-      {"run": 12, "scenario_type": "nominal", "scene": "intersection-left", "seed":
-      559313020, "frames": 12, "collided": true, "collision_time_s": 5.8, "collision_frames":
-      7, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000209000000000,
-      "end_ns": 1700000214500000000}, {"run": 13, "scenario_type": "nominal", "scene":
-      "two-way", "seed": 9192602, "frames": 30, "collided": false, "collision_time_s":
-      -1.0, "collision_frames": 0, "offroad_frames": 0, "brake_frames": 0, "start_ns":
-      1700000225000000000, "end_ns": 1700000239500000000}, {"run": 14, "scenario_type":
-      "stationary", "scene": "stationary-2lane-20", "seed": 1738392871, "frames":
-      13, "collided": true, "collision_time_s": 6.5, "collision_frames": 9, "offroad_frames":
-      0, "brake_frames": 0, "start_ns": 1700000250000000000, "end_ns": 1700000256000000000},
-      {"run": 15, "scenario_type": "stationary", "scene": "stationary-3lane-obstacle-25",
-      "seed": 2879356419, "frames": 10, "collided": true, "collision_time_s": 4.6,
-      "collision_frames": 2, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000266500000000,
-      "end_ns": 1700000271000000000}, {"run": 16, "scenario_type": "stationary", "scene":
-      "stationary-3lane-traffic-28", "seed": 434272990, "frames": 11, "collided":
-      true, "collision_time_s": 5.2, "collision_frames": 6, "offroad_frames": 0, "brake_frames":
-      0, "start_ns": 1700000281500000000, "end_ns": 1700000286500000000}, {"run":
-      17, "scenario_type": "frontal", "scene": "frontal-20-15", "seed": 488588382,
-      "frames": 8, "collided": true, "collision_time_s": 3.8, "collision_frames":
-      6, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000297000000000,
-      "end_ns": 1700000300500000000}, {"run": 18, "scenario_type": "frontal", "scene":
-      "frontal-25-20", "seed": 3684004624, "frames": 8, "collided": true, "collision_time_s":
-      3.7, "collision_frames": 0, "offroad_frames": 0, "brake_frames": 0, "start_ns":
-      1700000311000000000, "end_ns": 1700000314500000000}, {"run": 19, "scenario_type":
-      "frontal", "scene": "frontal-15-25", "seed": 2123211064, "frames": 9, "collided":
-      true, "collision_time_s": 4.3, "collision_frames": 6, "offroad_frames": 0, "brake_frames":
-      0, "start_ns": 1700000325000000000, "end_ns": 1700000329000000000}, {"run":
-      20, "scenario_type": "side", "scene": "side-left-10-10", "seed": 3528487315,
-      "frames": 13, "collided": true, "collision_time_s": 6.4, "collision_frames":
-      6, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000339500000000,
-      "end_ns": 1700000345500000000}, {"run": 21, "scenario_type": "side", "scene":
-      "side-right-12-9", "seed": 1353457224, "frames": 20, "collided": false, "collision_time_s":
-      -1.0, "collision_frames": 6, "offroad_frames": 0, "brake_frames": 0, "start_ns":
-      1700000356000000000, "end_ns": 1700000365500000000}, {"run": 22, "scenario_type":
-      "side", "scene": "side-left-9-13", "seed": 1883480489, "frames": 10, "collided":
-      true, "collision_time_s": 4.8, "collision_frames": 6, "offroad_frames": 0, "brake_frames":
-      0, "start_ns": 1700000376000000000, "end_ns": 1700000380500000000}, {"run":
-      23, "scenario_type": "nominal", "scene": "highway-3lane", "seed": 3805202513,
-      "frames": 30, "collided": false, "collision_time_s": -1.0, "collision_frames":
-      1, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000391000000000,
-      "end_ns": 1700000405500000000}, {"run": 24, "scenario_type": "nominal", "scene":
-      "merge", "seed": 2147139090, "frames": 30, "collided": false, "collision_time_s":
-      -1.0, "collision_frames": 0, "offroad_frames": 0, "brake_frames": 0, "start_ns":
-      1700000416000000000, "end_ns": 1700000430500000000}, {"run": 25, "scenario_type":
-      "nominal", "scene": "roundabout-north", "seed": 2935756993, "frames": 30, "collided":
-      false, "collision_time_s": -1.0, "collision_frames": 0, "offroad_frames": 2,
-      "brake_frames": 0, "start_ns": 1700000441000000000, "end_ns": 1700000455500000000},
-      {"run": 26, "scenario_type": "nominal", "scene": "intersection-left", "seed":
-      1382675420, "frames": 30, "collided": false, "collision_time_s": -1.0, "collision_frames":
-      5, "offroad_frames": 3, "brake_frames": 0, "start_ns": 1700000466000000000,
-      "end_ns": 1700000480500000000}, {"run": 27, "scenario_type": "nominal", "scene":
-      "two-way", "seed": 894011314, "frames": 30, "collided": false, "collision_time_s":
-      -1.0, "collision_frames": 0, "offroad_frames": 0, "brake_frames": 0, "start_ns":
-      1700000491000000000, "end_ns": 1700000505500000000}]'
+      -1.0, "impact_speed": 0.0, "collision_frames": 0, "offroad_frames": 0, "brake_frames":
+      0, "start_ns": 1700000159500000000, "end_ns": 1700000174000000000}, {"run":
+      11, "scenario_type": "nominal", "scene": "roundabout-north", "seed": 2755400648,
+      "frames": 30, "collided": false, "collision_time_s": -1.0, "impact_speed": 0.0,
+      "collision_frames": 0, "offroad_frames": 4, "brake_frames": 0, "start_ns": 1700000184500000000,
+      "end_ns": 1700000199000000000}, {"run": 12, "scenario_type": "nominal", "scene":
+      "intersection-left", "seed": 559313020, "frames": 28, "collided": true, "collision_time_s":
+      13.6, "impact_speed": 10.057046886247361, "collision_frames": 13, "offroad_frames":
+      2, "brake_frames": 0, "start_ns": 1700000209500000000, "end_ns": 1700000223000000000},
+      {"run": 13, "scenario_type": "nominal", "scene": "two-way", "seed": 9192602,
+      "frames": 30, "collided": false, "collision_time_s": -1.0, "impact_speed": 0.0,
+      "collision_frames": 0, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000233500000000,
+      "end_ns": 1700000248000000000}, {"run": 14, "scenario_type": "nominal", "scene":
+      "intersection-straight-busy", "seed": 1738392871, "frames": 12, "collided":
+      true, "collision_time_s": 6.0, "impact_speed": 9.031102313072516, "collision_frames":
+      7, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000258500000000,
+      "end_ns": 1700000264000000000}, {"run": 15, "scenario_type": "nominal", "scene":
+      "intersection-right-quiet", "seed": 2879356419, "frames": 30, "collided": false,
+      "collision_time_s": -1.0, "impact_speed": 0.0, "collision_frames": 1, "offroad_frames":
+      2, "brake_frames": 0, "start_ns": 1700000274500000000, "end_ns": 1700000289000000000},
+      {"run": 16, "scenario_type": "stationary", "scene": "stationary-2lane-20", "seed":
+      434272990, "frames": 9, "collided": true, "collision_time_s": 4.4, "impact_speed":
+      15.509868166211652, "collision_frames": 6, "offroad_frames": 0, "brake_frames":
+      0, "start_ns": 1700000299500000000, "end_ns": 1700000303500000000}, {"run":
+      17, "scenario_type": "stationary", "scene": "stationary-3lane-obstacle-25",
+      "seed": 488588382, "frames": 9, "collided": true, "collision_time_s": 4.2, "impact_speed":
+      23.051092493242404, "collision_frames": 3, "offroad_frames": 0, "brake_frames":
+      0, "start_ns": 1700000314000000000, "end_ns": 1700000318000000000}, {"run":
+      18, "scenario_type": "stationary", "scene": "stationary-3lane-traffic-28", "seed":
+      3684004624, "frames": 11, "collided": true, "collision_time_s": 5.1, "impact_speed":
+      19.728632408205094, "collision_frames": 6, "offroad_frames": 0, "brake_frames":
+      0, "start_ns": 1700000328500000000, "end_ns": 1700000333500000000}, {"run":
+      19, "scenario_type": "frontal", "scene": "frontal-20-15", "seed": 2123211064,
+      "frames": 9, "collided": true, "collision_time_s": 4.3, "impact_speed": 29.836849936528072,
+      "collision_frames": 6, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000344000000000,
+      "end_ns": 1700000348000000000}, {"run": 20, "scenario_type": "frontal", "scene":
+      "frontal-25-20", "seed": 3528487315, "frames": 8, "collided": true, "collision_time_s":
+      3.9, "impact_speed": 41.52297088452768, "collision_frames": 6, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000358500000000, "end_ns": 1700000362000000000},
+      {"run": 21, "scenario_type": "frontal", "scene": "frontal-15-25", "seed": 1353457224,
+      "frames": 8, "collided": true, "collision_time_s": 3.8, "impact_speed": 38.07485259784055,
+      "collision_frames": 6, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000372500000000,
+      "end_ns": 1700000376000000000}, {"run": 22, "scenario_type": "side", "scene":
+      "side-left-10-10", "seed": 1883480489, "frames": 12, "collided": true, "collision_time_s":
+      5.8, "impact_speed": 14.740373362208837, "collision_frames": 6, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000386500000000, "end_ns": 1700000392000000000},
+      {"run": 23, "scenario_type": "side", "scene": "side-right-12-9", "seed": 3805202513,
+      "frames": 20, "collided": false, "collision_time_s": -1.0, "impact_speed": 0.0,
+      "collision_frames": 0, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000402500000000,
+      "end_ns": 1700000412000000000}, {"run": 24, "scenario_type": "side", "scene":
+      "side-left-9-13", "seed": 2147139090, "frames": 11, "collided": true, "collision_time_s":
+      5.2, "impact_speed": 14.561641123315592, "collision_frames": 6, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000422500000000, "end_ns": 1700000427500000000},
+      {"run": 25, "scenario_type": "nominal", "scene": "highway-3lane", "seed": 2935756993,
+      "frames": 30, "collided": false, "collision_time_s": -1.0, "impact_speed": 0.0,
+      "collision_frames": 0, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000438000000000,
+      "end_ns": 1700000452500000000}, {"run": 26, "scenario_type": "nominal", "scene":
+      "merge", "seed": 1382675420, "frames": 30, "collided": false, "collision_time_s":
+      -1.0, "impact_speed": 0.0, "collision_frames": 0, "offroad_frames": 0, "brake_frames":
+      0, "start_ns": 1700000463000000000, "end_ns": 1700000477500000000}, {"run":
+      27, "scenario_type": "nominal", "scene": "roundabout-north", "seed": 894011314,
+      "frames": 30, "collided": false, "collision_time_s": -1.0, "impact_speed": 0.0,
+      "collision_frames": 0, "offroad_frames": 1, "brake_frames": 0, "start_ns": 1700000488000000000,
+      "end_ns": 1700000502500000000}, {"run": 28, "scenario_type": "nominal", "scene":
+      "intersection-left", "seed": 2784999125, "frames": 30, "collided": false, "collision_time_s":
+      -1.0, "impact_speed": 0.0, "collision_frames": 2, "offroad_frames": 0, "brake_frames":
+      0, "start_ns": 1700000513000000000, "end_ns": 1700000527500000000}, {"run":
+      29, "scenario_type": "nominal", "scene": "two-way", "seed": 3242269374, "frames":
+      30, "collided": false, "collision_time_s": -1.0, "impact_speed": 0.0, "collision_frames":
+      0, "offroad_frames": 0, "brake_frames": 0, "start_ns": 1700000538000000000,
+      "end_ns": 1700000552500000000}, {"run": 30, "scenario_type": "nominal", "scene":
+      "intersection-straight-busy", "seed": 320517729, "frames": 30, "collided": false,
+      "collision_time_s": -1.0, "impact_speed": 0.0, "collision_frames": 3, "offroad_frames":
+      0, "brake_frames": 0, "start_ns": 1700000563000000000, "end_ns": 1700000577500000000},
+      {"run": 31, "scenario_type": "nominal", "scene": "intersection-right-quiet",
+      "seed": 543153329, "frames": 30, "collided": false, "collision_time_s": -1.0,
+      "impact_speed": 0.0, "collision_frames": 2, "offroad_frames": 2, "brake_frames":
+      0, "start_ns": 1700000588000000000, "end_ns": 1700000602500000000}]'
     riskmonitor.split: train
     riskmonitor.set: all
     riskmonitor.seed: '0'
