@@ -26,6 +26,18 @@ def test_splits_hold_disjoint_scenes_of_every_kind():
         scenarios.scene('no-such-scene')
 
 
+def test_train_scenes_hold_every_intersection_manoeuvre_of_the_held_out_scenes():
+    # The planner is trained on nominal train scenes only; a crossing it never saw in training
+    # (straight on or right at the intersection) made it drive into crossing traffic. The
+    # roundabout's exits differ between the splits (its share stayed at about 4 %).
+    def turns(split):
+        return {s.destination for s in scenarios.select(split, 'nominal')
+                if s.env == 'intersection-v1'}
+
+    assert turns('val') and turns('test')
+    assert turns('val') | turns('test') <= turns('train')
+
+
 @pytest.mark.parametrize('scene', scenarios.select('train', 'stationary')
                          + scenarios.select('test', 'stationary'), ids=lambda s: s.name)
 def test_stationary_actor_stands_in_the_ego_lane_at_the_gap(scene):
