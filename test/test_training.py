@@ -42,3 +42,19 @@ def test_bf16_stored_tokens_train_like_their_float32_values(precision):
         risks.append(score_dataset(model, data)[0])
     assert risks[0].shape == (64,) and np.isfinite(risks[0]).all()
     np.testing.assert_allclose(risks[0], risks[1], atol=1e-6)
+
+
+def test_scoring_a_model_folded_once_equals_folding_it_at_every_call():
+    from riskmonitor_ros.inference import inference_model
+
+    cfg = ModelConfig(d=D, n_modes=N_MODES, n_members=2, n_heads=2, ffn_dim=32, hidden_dim=16)
+    data = _dataset(False)
+    model, _ = train_ensemble(data, np.arange(len(data)), cfg,
+                              TrainSettings(epochs=1, batch_size=8, precision='fp32'))
+    folded = inference_model(model, 'fp32')
+    risk, members = score_dataset(model, data)
+    risk_prepared, members_prepared = score_dataset(folded, data, prepared=True)
+    np.testing.assert_array_equal(risk, risk_prepared)
+    np.testing.assert_array_equal(members, members_prepared)
+    # The prepared model is the folded one, not a copy of the trained module.
+    assert type(folded) is not type(model)

@@ -27,6 +27,7 @@ from riskmonitor_ros.evaluation import baselines, closed_loop, frames, report, r
 from riskmonitor_ros.evaluation.balance import balance_runs
 from riskmonitor_ros.evaluation.bootstrap import bootstrap
 from riskmonitor_ros.evaluation.timing import median_ms
+from riskmonitor_ros.inference import inference_model
 from riskmonitor_ros.model import ModelConfig
 from riskmonitor_ros.sim import generate, pipeline, scenarios
 
@@ -182,6 +183,8 @@ class EnsembleMethod:
 
     def __init__(self, name, model, threshold=0.5):
         self.name, self.model, self.threshold = name, model, threshold
+        # Folded once, as the node does at start-up: method_costs times scoring, not folding.
+        self._scoring_model = inference_model(model, 'fp32')
 
     def fit(self, val):
         """Choose the brake threshold: max F1 on the validation frames."""
@@ -191,7 +194,8 @@ class EnsembleMethod:
         """Return the ensemble risk of every frame."""
         if frames_.tokens is None:
             raise ValueError(f'{self.name} reads tokens: load the frames with their tokens')
-        return training.score_dataset(self.model, frames_.tokens)[0].astype(np.float64)
+        return training.score_dataset(self._scoring_model, frames_.tokens,
+                                      prepared=True)[0].astype(np.float64)
 
 
 def train_method(name, train_set, settings, cfg_overrides=None, train_overrides=None):
