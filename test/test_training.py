@@ -44,7 +44,8 @@ def test_bf16_stored_tokens_train_like_their_float32_values(precision):
     np.testing.assert_allclose(risks[0], risks[1], atol=1e-6)
 
 
-def test_scoring_a_model_folded_once_equals_folding_it_at_every_call():
+def test_scoring_a_model_folded_once_equals_folding_it_at_every_call(monkeypatch):
+    from riskmonitor_ros import training
     from riskmonitor_ros.inference import inference_model
 
     cfg = ModelConfig(d=D, n_modes=N_MODES, n_members=2, n_heads=2, ffn_dim=32, hidden_dim=16)
@@ -52,9 +53,13 @@ def test_scoring_a_model_folded_once_equals_folding_it_at_every_call():
     model, _ = train_ensemble(data, np.arange(len(data)), cfg,
                               TrainSettings(epochs=1, batch_size=8, precision='fp32'))
     folded = inference_model(model, 'fp32')
+    assert type(folded) is not type(model)
     risk, members = score_dataset(model, data)
+
+    def no_second_fold(*args):
+        raise AssertionError('a prepared model was folded again')
+
+    monkeypatch.setattr(training, 'inference_model', no_second_fold)
     risk_prepared, members_prepared = score_dataset(folded, data, prepared=True)
     np.testing.assert_array_equal(risk, risk_prepared)
     np.testing.assert_array_equal(members, members_prepared)
-    # The prepared model is the folded one, not a copy of the trained module.
-    assert type(folded) is not type(model)
