@@ -74,8 +74,12 @@ class BenchSettings:
 
     @classmethod
     def quick(cls, **overrides):
-        """Return the CI run's settings: every stage, tiny sizes."""
-        return replace(cls(scale=0.04, pool_runs=8, min_runs=1, max_runs=60, epochs=3,
+        """Return the CI run's settings: every stage, tiny sizes.
+
+        At scale 0.1 the nominal test set's 16 runs include two that collide (the first 6, at
+        0.04, had none), so both test sets' metrics are computed.
+        """
+        return replace(cls(scale=0.1, pool_runs=8, min_runs=1, max_runs=60, epochs=3,
                            ablation_epochs=2, ensemble_sizes=(1, 2, 4), mixup_alphas=(0.0, 1.0),
                            layers=(1, 2), mc_dropout_k=5, n_boot=100,
                            critical_runs_per_scene=1, nominal_runs_per_scene=1,

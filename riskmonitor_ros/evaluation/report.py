@@ -145,13 +145,17 @@ def pr_curves_plot(scores, eval_set, methods, path):
     fig = Figure(figsize=(6, 4.5))
     ax = fig.subplots()
     labels = eval_set.frames.labels
-    for method in methods:
-        precision, recall, _ = metrics.pr_curve(labels, scores[eval_set.name, method])
-        ax.step(np.r_[0, recall], np.r_[precision[0], precision], where='pre', label=method)
-    ax.axhline(labels.mean(), color='#888888', linestyle=':', label='chance')
+    if labels.any():
+        for method in methods:
+            precision, recall, _ = metrics.pr_curve(labels, scores[eval_set.name, method])
+            ax.step(np.r_[0, recall], np.r_[precision[0], precision], where='pre', label=method)
+        ax.axhline(labels.mean(), color='#888888', linestyle=':', label='chance')
+        ax.legend(fontsize=8)
+    else:  # a small run's set can hold no collision frame: say so instead of failing
+        ax.text(0.5, 0.5, f'no collision frames in {labels.size} frames:\nno PR curve',
+                ha='center', va='center', transform=ax.transAxes)
     ax.set(xlabel='recall', ylabel='precision', xlim=(0, 1), ylim=(0, 1.02),
            title=f'PR curves, {eval_set.name} test set')
-    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
