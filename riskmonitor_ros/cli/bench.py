@@ -17,7 +17,7 @@ def add_arguments(parser):
                     'them and the RBD, GMM and MC Dropout baselines with bootstrap intervals, '
                     'run the ablations and the closed-loop braking test (one set through real '
                     'ROS topics), and write results.json, report.md and plots to --out. The full '
-                    'run takes 25-40 min on 2 cores with native bf16 (AMX), longer without; '
+                    'run takes 25-40 min on 2 cores with native bf16 (AMX), about 50 min without; '
                     '--quick runs every stage at CI scale (2-3 min).')
     paper.add_argument('--out', type=Path, required=True, help='output directory')
     paper.add_argument('--quick', action='store_true',
