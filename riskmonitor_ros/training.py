@@ -134,16 +134,18 @@ def train_ensemble(dataset, train_index, cfg, settings, device='cpu', progress=T
                           'bag_sizes': [int(b.size) for b in bags]}
 
 
-def score_dataset(model, dataset, index=None, batch_size=256, device='cpu', progress=False,
-                  prepared=False):
+def score_dataset(model, dataset, index=None, batch_size=256, device='cpu', progress=False):
     """Return (ensemble risk (F,), member risks (E, F)) for the frames in `index`, in fp32.
 
-    The model is folded first (the node's and score's arithmetic), a copy made at every call;
-    prepared=True: model already is inference_model(model, 'fp32'), for callers that score
-    many times.
+    The trained model is folded first (the node's and score's arithmetic), a copy per call;
+    callers that score many times fold once and call score_folded.
     """
-    if not prepared:
-        model = inference_model(model, 'fp32')
+    return score_folded(inference_model(model, 'fp32'), dataset, index, batch_size, device,
+                        progress)
+
+
+def score_folded(model, dataset, index=None, batch_size=256, device='cpu', progress=False):
+    """score_dataset of a model that already is inference_model(trained, 'fp32')."""
     index = np.arange(len(dataset)) if index is None else np.asarray(index)
     risks, members = [], []
     for start in tqdm(range(0, index.size, batch_size), desc='score', unit='batch',

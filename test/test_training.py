@@ -60,6 +60,6 @@ def test_scoring_a_model_folded_once_equals_folding_it_at_every_call(monkeypatch
         raise AssertionError('a prepared model was folded again')
 
     monkeypatch.setattr(training, 'inference_model', no_second_fold)
-    risk_prepared, members_prepared = score_dataset(folded, data, prepared=True)
+    risk_prepared, members_prepared = training.score_folded(folded, data)
     np.testing.assert_array_equal(risk, risk_prepared)
     np.testing.assert_array_equal(members, members_prepared)

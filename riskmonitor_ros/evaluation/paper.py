@@ -198,8 +198,7 @@ class EnsembleMethod:
         """Return the ensemble risk of every frame."""
         if frames_.tokens is None:
             raise ValueError(f'{self.name} reads tokens: load the frames with their tokens')
-        return training.score_dataset(self._scoring_model, frames_.tokens,
-                                      prepared=True)[0].astype(np.float64)
+        return training.score_folded(self._scoring_model, frames_.tokens)[0].astype(np.float64)
 
 
 def train_method(name, train_set, settings, cfg_overrides=None, train_overrides=None):
