@@ -21,7 +21,8 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
-    package_data={PACKAGE: ['data/*.safetensors', 'msg_schemas/*.msg']},
+    package_data={PACKAGE: ['data/*.safetensors', 'msg_schemas/*.msg'],
+                  'riskmonitor_bench': ['data/*.safetensors']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
@@ -71,6 +72,11 @@ setup(
         'console_scripts': [
             'riskmonitor = riskmonitor_ros.cli.main:main',
             'riskmonitor_node = riskmonitor_ros.node:main',
+        ],
+        # The benchmark world's verbs of the `riskmonitor` command (riskmonitor_ros.cli.main).
+        'riskmonitor.verbs': [
+            'sim = riskmonitor_bench.cli.sim',
+            'bench = riskmonitor_bench.cli.bench',
         ],
     },
 )

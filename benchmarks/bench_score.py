@@ -43,7 +43,7 @@ import numpy as np
 import torch
 import zstandard
 
-from riskmonitor_ros import bag, dataset, scoring, tokens, training
+from riskmonitor_ros import bag, bag_scoring, dataset, inference, tokens
 from riskmonitor_ros.checkpoint import save_checkpoint
 from riskmonitor_ros.allocator import keep_freed_memory
 from riskmonitor_ros.cli.main import main as cli_main
@@ -101,10 +101,10 @@ def time_model(model, bag_path, precision, batch_size, threads, fold=True):
     """
     torch.set_num_threads(threads)
     # read_batches refills a batch's buffer two batches later: copy each batch as it comes
-    dtype = training.dtype_of(precision)
+    dtype = inference.dtype_of(precision)
     batches = [(torch.from_numpy(b.plan_token), b.motion_tokens.clone(),
                 torch.ones(b.motion_tokens.shape[:2], dtype=torch.bool))
-               for b in scoring.read_batches(bag_path, D, N_MODES, batch_size, dtype=dtype)]
+               for b in bag_scoring.read_batches(bag_path, D, N_MODES, batch_size, dtype=dtype)]
     if fold:
         model = inference_model(model, precision)  # as score_bag does
     else:
@@ -119,7 +119,7 @@ def time_model(model, bag_path, precision, batch_size, threads, fold=True):
 def time_read(bag_path, batch_size, dtype):
     """Return (frames/s, CPU s per frame) of reading, validating and padding (to dtype) alone."""
     frames, start, cpu = 0, time.perf_counter(), _cpu_s()
-    for batch in scoring.read_batches(bag_path, D, N_MODES, batch_size, dtype=dtype):
+    for batch in bag_scoring.read_batches(bag_path, D, N_MODES, batch_size, dtype=dtype):
         frames += len(batch.stamp_ns)
     return frames / (time.perf_counter() - start), (_cpu_s() - cpu) / frames
 
@@ -178,8 +178,8 @@ def read_split(bag_path, batch_size, repeats=3):
         ('+ mcap_ros2 CDR decoding', decoded),
         ('+ arrays (tokens.image_to_array)', lambda: map(tokens.image_to_array, decoded())),
         ('bag.iter_frames (frames by stamp)', lambda: bag.iter_frames(bag_path)),
-        ('scoring.read_batches (+ validation, padding)',
-         lambda: scoring.read_batches(bag_path, D, N_MODES, batch_size)),
+        ('bag_scoring.read_batches (+ validation, padding)',
+         lambda: bag_scoring.read_batches(bag_path, D, N_MODES, batch_size)),
     ]
     least = {}
     with stream:
@@ -218,7 +218,8 @@ def main():
         save_checkpoint(tmp / 'rm.safetensors', model, 0.5)
         print(f'{args.frames} frames of {args.tokens} tokens, N_a {N_AGENTS}, N_m {N_MODES}, '
               f'd {D}; {os.cpu_count()} CPUs, bf16 native: '
-              f'{training.resolve_precision("auto", "cpu") == "bf16"}, freed memory kept: {tuned}')
+              f'{inference.resolve_precision("auto", "cpu") == "bf16"}, '
+              f'freed memory kept: {tuned}')
         for k, compression in enumerate(args.compression):
             path = tmp / f'tokens_{compression}'
             started = time.perf_counter()
@@ -235,7 +236,7 @@ def main():
             load = os.getloadavg()[0]
             pad = args.precision[0]
             read, cpu_per_frame = time_read(path, args.batch_size,
-                                            training.dtype_of(pad))
+                                            inference.dtype_of(pad))
             print(f'[{compression}] read: {read:7.0f} frames/s ({1e3 * cpu_per_frame:.2f} CPU ms '
                   f'per frame; bag reading, validation, padding to {pad}, one thread; load '
                   f'average {load:.1f} before)')

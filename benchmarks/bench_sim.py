@@ -11,7 +11,8 @@ import json
 import tempfile
 import time
 
-from riskmonitor_ros.sim import generate, pipeline
+from riskmonitor_bench import resources
+from riskmonitor_bench.sim import generate
 
 TARGET_FRAMES = 30_000
 
@@ -31,7 +32,7 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         for set_name, n in runs.items():
             summary = generate.generate_bag(f'{tmp}/{set_name}', 'train', set_name, n,
-                                            pipeline.PLANNER_PATH, workers=args.workers)
+                                            resources.PLANNER_PATH, workers=args.workers)
             frames += summary['frames']
     seconds = time.perf_counter() - start
     rate = frames / seconds

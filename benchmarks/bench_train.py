@@ -15,7 +15,8 @@ import torch
 
 from riskmonitor_ros.dataset import TokenDataset
 from riskmonitor_ros.model import ModelConfig
-from riskmonitor_ros.training import PRECISIONS, resolve_precision, train_ensemble, TrainSettings
+from riskmonitor_ros.inference import PRECISIONS, resolve_precision
+from riskmonitor_ros.training import train_ensemble, TrainSettings
 
 
 def make_dataset(frames, agents, n_modes, d, positive_rate, bf16, seed=0):
@@ -60,7 +61,7 @@ def main():
         start = time.perf_counter()
         _, log = train_ensemble(data, np.arange(len(data)), cfg, settings)
         seconds = time.perf_counter() - start
-        member_frames = sum(log['bag_sizes']) * args.epochs
+        member_frames = sum(log['subset_sizes']) * args.epochs
         print(f'{precision}: {seconds:7.1f} s total ({seconds / 60:.1f} min), '
               f'{member_frames / seconds:6.0f} member-frames/s, '
               f'{len(data) * args.epochs / seconds:6.0f} dataset-frames/s, '

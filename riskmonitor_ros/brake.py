@@ -3,12 +3,15 @@
 Engage after `engage_frames` consecutive frames at or over the threshold; once engaged, hold
 for at least `min_hold_s` and release only when the risk falls under threshold - hysteresis.
 Times are the frames' stamps in seconds, online and offline, so that the node and
-`riskmonitor score` decide the same on the same frames whatever the replay rate.
+`riskmonitor score` decide the same on the same frames whatever the replay rate. A stamp that
+goes back, or jumps forward by more than `sequence_gap_s`, starts a new sequence (drive): the
+policy restarts there, since a gap in the frames is not time through which a brake held.
 """
+import dataclasses
 from dataclasses import dataclass
 
-# A stamp gap longer than this starts a new sequence (drive): the policy restarts there, online
-# and offline alike, since a gap in the frames is not time through which a brake held.
+# A stamp gap longer than this starts a new sequence (drive): ten frames of a 10 Hz planner.
+# Also where training and evaluation cut their bags into drives.
 SEQUENCE_GAP_S = 1.0
 
 
@@ -20,6 +23,7 @@ class BrakeSettings:
     hysteresis: float = 0.1  # release under threshold - hysteresis
     engage_frames: int = 1  # consecutive frames over threshold before braking
     min_hold_s: float = 1.0  # shortest brake, so the command does not chatter
+    sequence_gap_s: float = SEQUENCE_GAP_S  # a longer stamp gap restarts the policy
 
     def __post_init__(self):
         validate_brake_settings(self)
@@ -36,6 +40,14 @@ def validate_brake_settings(s):
         raise ValueError(f'engage_frames must be a positive integer, got {s.engage_frames}')
     if not s.min_hold_s >= 0.0:
         raise ValueError(f'min_hold_s must be >= 0, got {s.min_hold_s}')
+    if not s.sequence_gap_s > 0.0:
+        raise ValueError(f'sequence_gap_s must be > 0, got {s.sequence_gap_s}')
+
+
+def with_threshold(checkpoint_threshold, threshold=None, settings=None):
+    """Return `settings` (default BrakeSettings()) at `threshold`, else the checkpoint's."""
+    chosen = float(checkpoint_threshold if threshold is None else threshold)
+    return dataclasses.replace(settings or BrakeSettings(), threshold=chosen)
 
 
 class BrakePolicy:
@@ -50,10 +62,14 @@ class BrakePolicy:
         self.braking = False
         self._over = 0
         self._engaged_at_s = None
+        self._last_s = None
 
     def update(self, risk, now_s):
-        """Return the brake command after a frame with `risk` scored at `now_s`."""
+        """Return the brake command after a frame with `risk` stamped `now_s` (seconds)."""
         s = self.settings
+        if self._last_s is not None and not 0.0 <= now_s - self._last_s <= s.sequence_gap_s:
+            self.reset()  # a new sequence
+        self._last_s = now_s
         self._over = self._over + 1 if risk >= s.threshold else 0
         if not self.braking:
             if self._over >= s.engage_frames:

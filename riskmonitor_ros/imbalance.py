@@ -1,10 +1,13 @@
-"""Class-imbalance tools of the paper (Sec. 3.3): bagging with undersampling, focal loss, mixup."""
+"""Class-imbalance tools of the paper (Sec. 3.3): bagging with undersampling, focal loss, mixup.
+
+Bagging's samples are called member subsets here: "bag" means a rosbag in this package.
+"""
 import numpy as np
 import torch
 import torch.nn.functional as F
 
 
-def bagging_split(labels, n_members, rng):
+def member_subsets(labels, n_members, rng):
     """Return one index array per member: all positives plus a 1/N share of the negatives.
 
     The negatives Q are shuffled and split into N near-equal disjoint subsets Q_1..Q_N; member i
@@ -19,13 +22,13 @@ def bagging_split(labels, n_members, rng):
         raise ValueError('bagging needs at least one positive (collision) frame')
     if negatives.size < n_members:
         raise ValueError(f'{negatives.size} negative frames cannot be split into '
-                         f'{n_members} bags')
+                         f'{n_members} member subsets')
     return [np.sort(np.concatenate([positives, subset]))
             for subset in np.array_split(negatives, n_members)]
 
 
-def bag_focal_alpha(n_positive, n_negative, n_members):
-    """Return alpha = |Q| / (N |P| + |Q|), the inverse class ratio inside each bag."""
+def subset_focal_alpha(n_positive, n_negative, n_members):
+    """Return alpha = |Q| / (N |P| + |Q|), the inverse class ratio inside each subset."""
     if n_positive < 1 or n_negative < 1 or n_members < 1:
         raise ValueError('focal alpha needs positives, negatives and a positive ensemble size')
     return n_negative / (n_members * n_positive + n_negative)

@@ -24,6 +24,26 @@ import torch.nn.functional as F
 from riskmonitor_ros.model import RiskMonitor
 
 PRECISION_DTYPES = {'fp32': torch.float32, 'bf16': torch.bfloat16}
+PRECISIONS = ('auto', 'bf16', 'fp32')
+
+
+def resolve_precision(precision, device):
+    """Return 'bf16' or 'fp32': auto picks bf16 on CUDA and on CPUs with native bf16 math."""
+    if precision not in PRECISIONS:
+        raise ValueError(f'precision must be one of {PRECISIONS}, got {precision!r}')
+    if precision != 'auto':
+        return precision
+    if torch.device(device).type == 'cuda':
+        return 'bf16'
+    # Without AVX512-BF16 or AMX, bf16 is emulated on the CPU and slower than fp32.
+    native = [getattr(torch.cpu, name, lambda: False)()
+              for name in ('_is_avx512_bf16_supported', '_is_amx_tile_supported')]
+    return 'bf16' if any(native) else 'fp32'
+
+
+def dtype_of(precision):
+    """Return the torch dtype of a resolved precision, 'bf16' or 'fp32'."""
+    return PRECISION_DTYPES[precision]
 
 
 def inference_model(model, precision):

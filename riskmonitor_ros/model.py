@@ -1,7 +1,7 @@
 """RiskMonitor and LP-FCN as bagged ensembles whose members run in one batched pass.
 
 Every weight carries a leading member axis E, so the N members of the bagging ensemble are
-trained together (each on its own bag) and evaluated together with batched matmuls instead of
+trained together (each on its own subset) and evaluated together with batched matmuls instead of
 a Python loop over members. Shapes: E members, B frames, A agents (padded), N_m modes, d width.
 """
 from dataclasses import asdict, dataclass, fields

@@ -19,12 +19,12 @@ from std_msgs.msg import Bool, Float32
 from std_srvs.srv import SetBool
 
 from riskmonitor_ros import tokens
-from riskmonitor_ros.brake import BrakePolicy, BrakeSettings, SEQUENCE_GAP_S
+from riskmonitor_ros.brake import BrakePolicy, BrakeSettings
 from riskmonitor_ros.checkpoint import CheckpointError
 from riskmonitor_ros.monitor_state import MonitorState
 from riskmonitor_ros.node_params import declare_parameters, FAULT_ACTIONS, RUNTIME
 from riskmonitor_ros.pairing import FramePairer, MOTION, PLAN
-from riskmonitor_ros.scorer import RiskScorer
+from riskmonitor_ros.frame_scorer import RiskScorer
 from riskmonitor_ros import status as status_msgs
 
 
@@ -39,7 +39,6 @@ class RiskMonitorNode(Node):
         self.pairer = FramePairer(slop_ns=int(params.slop_s * 1e9),
                                   expiry_s=params.unmatched_expiry_s)
         self.state = MonitorState(self.scorer.n_members, time.monotonic())
-        self._last_stamp_s = None  # stamp of the last scored frame, the brake policy's clock
         self.add_on_set_parameters_callback(self._on_set_parameters)
         qos = QoSProfile(depth=params.qos_depth, reliability=(
             ReliabilityPolicy.BEST_EFFORT if params.qos_reliability == 'best_effort'
@@ -92,12 +91,7 @@ class RiskMonitorNode(Node):
     def _score(self, stamp_ns, plan, motion, received_s):
         risk, members = self.scorer.score(plan, motion)
         now = time.monotonic()
-        stamp_s = stamp_ns * 1e-9
-        # The policy runs on frame stamps, as offline scoring does; it restarts after a gap.
-        if self._last_stamp_s is None or not 0 <= stamp_s - self._last_stamp_s <= SEQUENCE_GAP_S:
-            self.policy.reset()
-        self._last_stamp_s = stamp_s
-        brake = self.policy.update(risk, stamp_s)
+        brake = self.policy.update(risk, stamp_ns * 1e-9)  # frame stamps, as offline scoring
         latency_ms = (now - received_s) * 1e3
         age_ms = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-6
         self.state.on_scored(now, latency_ms)
@@ -147,7 +141,6 @@ class RiskMonitorNode(Node):
         self.state.set_enabled(request.data, now)
         self.pairer.reset()
         self.policy.reset()
-        self._last_stamp_s = None
         if not request.data:
             self.brake_pub.publish(Bool(data=False))
         response.success = True
@@ -172,7 +165,7 @@ class RiskMonitorNode(Node):
             return SetParametersResult(successful=False, reason='timeout_s must be > 0')
         try:
             settings = BrakeSettings(**{k: merged[k] for k in (
-                'threshold', 'hysteresis', 'engage_frames', 'min_hold_s')})
+                'threshold', 'hysteresis', 'engage_frames', 'min_hold_s', 'sequence_gap_s')})
         except ValueError as err:
             return SetParametersResult(successful=False, reason=str(err))
         self.p.update(values)

@@ -2,15 +2,15 @@
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
 from riskmonitor_ros.brake import BrakeSettings
-from riskmonitor_ros.scorer import DEFAULT_CHECKPOINT
+from riskmonitor_ros.resources import DEFAULT_CHECKPOINT
 
 FAULT_ACTIONS = {
     'on_stale': ('brake', 'hold', 'release'),
     'on_invalid': ('brake', 'ignore'),
 }
 # Parameters that may change while the node runs; the others are read-only.
-RUNTIME = ('threshold', 'hysteresis', 'engage_frames', 'min_hold_s', 'timeout_s', 'on_stale',
-           'on_invalid')
+RUNTIME = ('threshold', 'hysteresis', 'engage_frames', 'min_hold_s', 'sequence_gap_s',
+           'timeout_s', 'on_stale', 'on_invalid')
 
 
 def _float(description, low, high, read_only=False):
@@ -42,7 +42,8 @@ class NodeParams:
     def brake_settings(self):
         """Return the brake policy settings."""
         return BrakeSettings(threshold=self.threshold, hysteresis=self.hysteresis,
-                             engage_frames=self.engage_frames, min_hold_s=self.min_hold_s)
+                             engage_frames=self.engage_frames, min_hold_s=self.min_hold_s,
+                             sequence_gap_s=self.sequence_gap_s)
 
 
 def declare_parameters(node, load_scorer):
@@ -71,7 +72,10 @@ def declare_parameters(node, load_scorer):
     declare('engage_frames', BrakeSettings.engage_frames,
             _int('consecutive frames over threshold before braking', 1, 1000))
     declare('min_hold_s', BrakeSettings.min_hold_s,
-            _float('shortest brake, seconds (steady clock)', 0.0, 60.0))
+            _float('shortest brake, seconds of frame stamps', 0.0, 60.0))
+    declare('sequence_gap_s', BrakeSettings.sequence_gap_s,
+            _float('a stamp gap longer than this (or a stamp going back) restarts the brake '
+                   'policy, seconds; riskmonitor score --sequence-gap-s', 0.001, 3600.0))
     declare('timeout_s', 1.0, _float('inputs are stale without a complete frame for this long, '
                                      'seconds (steady clock)', 0.01, 60.0))
     declare('on_stale', 'brake', _text('while inputs are stale: brake, hold (keep the last '

@@ -1,9 +1,10 @@
 """Where the bundled data lives: sample bags and the default checkpoint, installed or not."""
 from pathlib import Path
 
-from riskmonitor_ros.scorer import DEFAULT_CHECKPOINT
-
 PACKAGE = 'riskmonitor_ros'
+DATA_DIR = Path(__file__).resolve().parent / 'data'
+DEFAULT_CHECKPOINT = DATA_DIR / 'default_riskmonitor.safetensors'
+SOURCE_BAGS = Path(__file__).resolve().parent.parent / 'bags'  # the sample bags of a checkout
 
 
 def _share_dirs():
@@ -17,7 +18,7 @@ def _share_dirs():
             pass
     except ImportError:
         pass
-    yield Path(__file__).resolve().parent.parent  # a source checkout (editable install)
+    yield SOURCE_BAGS.parent  # a source checkout (editable install)
 
 
 def sample_bags():

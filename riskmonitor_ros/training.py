@@ -1,6 +1,6 @@
 """Train a bagged RiskMonitor / LP-FCN ensemble on a TokenDataset and score datasets with it.
 
-All members train in one loop: member i draws its batches from its own bag (all positives plus
+All members train in one loop: member i draws its batches from its own subset (all positives plus
 its 1/N of the negatives), and the summed per-member losses give each member exactly the
 gradient it would get alone, while the forward and backward passes stay batched.
 """
@@ -13,8 +13,9 @@ import torch
 from tqdm import tqdm
 
 from riskmonitor_ros import metrics
-from riskmonitor_ros.imbalance import bag_focal_alpha, bagging_split, draw_mixup, focal_loss, mix
-from riskmonitor_ros.inference import inference_model, PRECISION_DTYPES
+from riskmonitor_ros.imbalance import (draw_mixup, focal_loss, member_subsets, mix,
+                                       subset_focal_alpha)
+from riskmonitor_ros.inference import inference_model, PRECISIONS, resolve_precision
 from riskmonitor_ros.model import build_model, predict_risk
 
 ENSEMBLE_CANDIDATES = (1, 2, 3, 4, 6, 12)  # the sizes of the paper's bagging ablation
@@ -28,7 +29,7 @@ class TrainSettings:
     lr: float = 1e-3  # the paper's learning rate, Adam
     batch_size: int = 128  # frames per member and step
     focal_gamma: float = 2.0  # the focal loss default (Lin et al.), as in the paper
-    focal_alpha: float | None = None  # None: |Q| / (N|P| + |Q|) per bag (paper, Eq. 7)
+    focal_alpha: float | None = None  # None: |Q| / (N|P| + |Q|) per member subset (paper, Eq. 7)
     mixup_alpha: float = 1.0  # Beta(alpha_m, alpha_m); best on NeuroNCAP, 0 disables mixup
     seed: int = 0
     precision: str = 'auto'  # 'bf16' autocast, 'fp32', or 'auto' (bf16 where the CPU has it)
@@ -44,26 +45,6 @@ class TrainSettings:
     def to_dict(self):
         """Return the settings as a JSON-ready dict."""
         return asdict(self)
-
-
-PRECISIONS = ('auto', 'bf16', 'fp32')
-
-
-def dtype_of(precision):
-    """Return the torch dtype of a resolved precision, 'bf16' or 'fp32'."""
-    return PRECISION_DTYPES[precision]
-
-
-def resolve_precision(precision, device):
-    """Return 'bf16' or 'fp32': auto picks bf16 on CUDA and on CPUs with native bf16 math."""
-    if precision != 'auto':
-        return precision
-    if torch.device(device).type == 'cuda':
-        return 'bf16'
-    # Without AVX512-BF16 or AMX, bf16 is emulated on the CPU and slower than fp32.
-    native = [getattr(torch.cpu, name, lambda: False)()
-              for name in ('_is_avx512_bf16_supported', '_is_amx_tile_supported')]
-    return 'bf16' if any(native) else 'fp32'
 
 
 def autocast(precision, device):
@@ -86,25 +67,25 @@ def train_ensemble(dataset, train_index, cfg, settings, device='cpu', progress=T
     rng = np.random.default_rng(settings.seed)
     torch.manual_seed(settings.seed)
     labels = dataset.labels[train_index]
-    bags = [train_index[b] for b in bagging_split(labels, cfg.n_members, rng)]
+    subsets = [train_index[s] for s in member_subsets(labels, cfg.n_members, rng)]
     n_pos = int(labels.sum())
     if settings.focal_alpha is not None:
         alphas = [settings.focal_alpha] * cfg.n_members
     else:
-        alphas = [bag_focal_alpha(n_pos, b.size - n_pos, 1) for b in bags]
+        alphas = [subset_focal_alpha(n_pos, b.size - n_pos, 1) for b in subsets]
     alpha = torch.tensor(alphas, device=device).unsqueeze(1)  # (E, 1)
     precision = resolve_precision(settings.precision, device)
 
     model = build_model(cfg).to(device).train()
     optimizer = torch.optim.Adam(model.parameters(), lr=settings.lr)
-    steps = math.ceil(max(b.size for b in bags) / settings.batch_size)
+    steps = math.ceil(max(b.size for b in subsets) / settings.batch_size)
     generator = torch.Generator().manual_seed(settings.seed)
     log = []
     bar = tqdm(total=settings.epochs * steps, desc=f'train {cfg.model} x{cfg.n_members}',
                unit='step', disable=not progress, leave=False)
     for epoch in range(settings.epochs):
-        # Each member walks its own shuffled bag; smaller bags wrap around to fill the epoch.
-        orders = [np.resize(rng.permutation(b), steps * settings.batch_size) for b in bags]
+        # Each member walks its own shuffled subset; smaller ones wrap around to fill the epoch.
+        orders = [np.resize(rng.permutation(b), steps * settings.batch_size) for b in subsets]
         total = 0.0
         for step in range(steps):
             chunk = slice(step * settings.batch_size, (step + 1) * settings.batch_size)
@@ -131,7 +112,7 @@ def train_ensemble(dataset, train_index, cfg, settings, device='cpu', progress=T
         bar.set_postfix(loss=f'{log[-1]["loss"]:.4f}')
     bar.close()
     return model.eval(), {'focal_alpha': alphas, 'precision': precision, 'epochs': log,
-                          'bag_sizes': [int(b.size) for b in bags]}
+                          'subset_sizes': [int(b.size) for b in subsets]}
 
 
 def score_dataset(model, dataset, index=None, batch_size=256, device='cpu', progress=False):

@@ -7,7 +7,7 @@ type, train scenes in sample_train and test scenes in sample_test, at most 4 age
 """
 from pathlib import Path
 
-from riskmonitor_ros.sim import pipeline
+from riskmonitor_bench.sim import pipeline
 
 BAGS = Path(__file__).resolve().parent.parent / 'bags'
 

@@ -1,5 +1,9 @@
 """Test-session settings shared by every test module.
 
+The tests come in three folders, each with its pytest marker: `unit` (pure pytest, no ROS
+graph: `pytest test/unit`), `ros` (rclpy over Fast DDS on loopback, several processes, each
+test on its own ROS_DOMAIN_ID) and `e2e` (the command line end to end, the colcon build).
+
 `make test` runs the suite in two pytest-xdist workers (`--dist load`), which take the tests in
 collection order. So the longest go first: started last, `bench paper --quick` (about 2.5 of
 the suite's 10.5 serial minutes) would run alone at the end while the other worker idles.
@@ -12,8 +16,16 @@ import pytest
 LONGEST_FIRST = ('test_bench_paper.py', 'test_demo.py')
 
 
+LAYERS = ('unit', 'ros', 'e2e')
+
+
 def pytest_collection_modifyitems(items):
-    """Move the longest test files to the front; keep every other order as collected."""
+    """Mark each test with its folder's layer; move the longest test files to the front."""
+    for item in items:
+        layer = item.path.parent.name
+        if layer in LAYERS:
+            item.add_marker(layer)
+
     def rank(item):
         name = item.path.name
         return LONGEST_FIRST.index(name) if name in LONGEST_FIRST else len(LONGEST_FIRST)

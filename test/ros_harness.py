@@ -6,9 +6,6 @@ cross-talk. Real rclpy and Fast DDS on loopback; nothing is mocked.
 import itertools
 import os
 from pathlib import Path
-import signal
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -20,12 +17,14 @@ import torch
 from riskmonitor_ros import tokens
 from riskmonitor_ros.checkpoint import save_checkpoint
 from riskmonitor_ros.model import build_model, ModelConfig
+from riskmonitor_ros.node_process import NodeProcess, ros_env  # noqa: F401 (ros_env for tests)
+from riskmonitor_ros.ros_context import TEST_DOMAINS
 
 D, N_MODES = 16, 3
 T0_NS = 1_700_000_000_000_000_000
 PLAN_TOPIC, MOTION_TOPIC = '/planner/plan_token', '/planner/motion_tokens'
 # pytest-xdist runs the tests in worker processes gw0, gw1, ...; each takes its own share of
-# the domains 10-99 so that two tests running at once never meet.
+# TEST_DOMAINS so that two tests running at once never meet, nor a tool (TOOL_DOMAINS).
 _WORKER = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0')[2:])
 _WORKERS = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1'))
 _domains = itertools.count((os.getpid() * 13) % 80)
@@ -33,17 +32,8 @@ _domains = itertools.count((os.getpid() * 13) % 80)
 
 def next_domain_id():
     """Return a ROS domain id for one test, distinct within this pytest run."""
-    share = 90 // _WORKERS
-    return 10 + _WORKER * share + next(_domains) % share
-
-
-def ros_env(domain_id):
-    """Return the environment of a process on `domain_id`, discovery on localhost only."""
-    env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1')
-    env.pop('ROS_LOCALHOST_ONLY', None)
-    return env
+    share = len(TEST_DOMAINS) // _WORKERS
+    return TEST_DOMAINS[_WORKER * share + next(_domains) % share]
 
 
 def stamp(i):
@@ -90,36 +80,11 @@ def motion_tokens(n_agents, seed=0):
     return np.random.default_rng(seed).normal(size=(n_agents, N_MODES, D)).astype(np.float32)
 
 
-class NodeProcess:
-    """riskmonitor_node in a child process with the given parameters."""
-
-    def __init__(self, domain_id, checkpoint, log_dir, extra_args=(), **params):
-        args = [sys.executable, '-m', 'riskmonitor_ros.node', '--ros-args', *extra_args,
-                '-p', f'checkpoint:={checkpoint}',
-                '-r', f'plan_token:={PLAN_TOPIC}', '-r', f'motion_tokens:={MOTION_TOPIC}']
-        for name, value in params.items():
-            args += ['-p', f'{name}:={value}']
-        self.log_path = Path(log_dir) / f'node_{domain_id}.log'
-        self._log = open(self.log_path, 'w')
-        self.proc = subprocess.Popen(args, env=ros_env(domain_id), stdout=self._log,
-                                     stderr=subprocess.STDOUT)
-
-    def log(self):
-        """Return what the node printed so far."""
-        self._log.flush()
-        return self.log_path.read_text()
-
-    def stop(self):
-        """Stop the node with SIGINT (as Ctrl-C) and return its exit code."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self._log.close()
-        return self.proc.returncode
+def start_node(domain_id, checkpoint, log_dir, extra_args=(), **params):
+    """Start riskmonitor_node in a child process on the planner topics with these parameters."""
+    return NodeProcess(domain_id, params={'checkpoint': str(checkpoint), **params},
+                       remaps={'plan_token': PLAN_TOPIC, 'motion_tokens': MOTION_TOPIC},
+                       log_path=Path(log_dir) / f'node_{domain_id}.log', extra_args=extra_args)
 
 
 class Client:

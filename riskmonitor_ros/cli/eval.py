@@ -3,7 +3,7 @@ import csv
 import json
 from pathlib import Path
 
-from riskmonitor_ros import checkpoint, metrics, training
+from riskmonitor_ros import checkpoint, recipe
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.cli.common import add_truncated_argument, format_metrics, load_bags
 
@@ -32,11 +32,8 @@ def main(args):
     cfg = model.cfg
     data = load_bags(args.bags, d=cfg.d, n_modes=cfg.n_modes, quiet=args.quiet,
                      allow_truncated=args.allow_truncated)
-    risks, _ = training.score_dataset(model, data, batch_size=args.batch_size,
-                                      device=args.device, progress=not args.quiet)
-    report = metrics.classification_report(data.labels, risks)
-    report['threshold'] = record.threshold
-    report['alarms'] = int((risks >= record.threshold).sum())
+    report, risks = recipe.evaluate(model, record.threshold, data, args.batch_size, args.device,
+                                    progress=not args.quiet)
     print(f'{args.checkpoint}: {cfg.model}, {cfg.n_members} members')
     print(format_metrics(report))
     print(f'alarms at threshold {record.threshold:.3f}: {report["alarms"]}')

@@ -1,20 +1,26 @@
-"""The `riskmonitor` command: one subcommand (verb) per module of this package."""
+"""The `riskmonitor` command: one subcommand (verb) per module.
+
+The monitor's verbs live in this package. Other packages add theirs through the
+`riskmonitor.verbs` entry-point group, as ros2cli's packages add theirs: the benchmark world
+(`riskmonitor_bench`, the `sim` extra) registers `sim` and `bench` there, so this package never
+imports it.
+"""
 import argparse
+from importlib.metadata import entry_points
 import sys
 
 from riskmonitor_ros.bag import BagError
 from riskmonitor_ros.checkpoint import CheckpointError
 from riskmonitor_ros.cli import args as argtypes
-from riskmonitor_ros.cli import bench as bench_verb
 from riskmonitor_ros.cli import demo as demo_verb
 from riskmonitor_ros.cli import eval as eval_verb
 from riskmonitor_ros.cli import record as record_verb
 from riskmonitor_ros.cli import replay as replay_verb
 from riskmonitor_ros.cli import score as score_verb
-from riskmonitor_ros.cli import sim as sim_verb
 from riskmonitor_ros.cli import train as train_verb
 from riskmonitor_ros.cli import watch as watch_verb
 from riskmonitor_ros.extras import MissingExtraError
+from riskmonitor_ros.recipe import RecipeError
 from riskmonitor_ros.tokens import TokenContractError
 
 VERBS = {
@@ -25,13 +31,20 @@ VERBS = {
     'replay': replay_verb,
     'record': record_verb,
     'demo': demo_verb,
-    'sim': sim_verb,
-    'bench': bench_verb,
 }
+VERB_GROUP = 'riskmonitor.verbs'
 
 # Errors of the user's input: one clear line and a non-zero exit, no traceback.
 USER_ERRORS = (BagError, CheckpointError, TokenContractError, FileExistsError,
-               FileNotFoundError, MissingExtraError)
+               FileNotFoundError, MissingExtraError, RecipeError)
+
+
+def all_verbs():
+    """Return {name: verb module}: this package's verbs, then those of the entry points."""
+    verbs = dict(VERBS)
+    for point in sorted(entry_points(group=VERB_GROUP), key=lambda p: p.name):
+        verbs.setdefault(point.name, point.load())
+    return verbs
 
 
 def build_parser():
@@ -39,7 +52,7 @@ def build_parser():
     parser = argparse.ArgumentParser(
         prog='riskmonitor', description='Collision-risk monitor for end-to-end planners.')
     sub = parser.add_subparsers(dest='verb', metavar='VERB', required=True)
-    for name, module in VERBS.items():
+    for name, module in all_verbs().items():
         verb = sub.add_parser(name, help=module.HELP, description=module.HELP,
                               formatter_class=argtypes.HelpFormatter)
         module.add_arguments(verb)

@@ -6,19 +6,18 @@ from pathlib import Path
 import sys
 import time
 
-import numpy as np
 import torch
 from tqdm import tqdm
 
-from riskmonitor_ros import bag, checkpoint, plots, scoring, scoring_pool, training
-from riskmonitor_ros.brake import BrakeSettings
+from riskmonitor_ros import bag, bag_scoring, checkpoint, inference, scoring_workers
+from riskmonitor_ros.score_report import bag_names, format_table, write_plots
+from riskmonitor_ros.brake import BrakeSettings, with_threshold
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.allocator import keep_freed_memory
 from riskmonitor_ros.cli.common import add_truncated_argument, warn_read_report
 
 HELP = ('Score token bags offline: per-frame risk and brake decisions (CSV), a summary with '
         'metrics where the bags have labels, and plots.')
-METRIC_COLUMNS = ('auroc', 'ap', 'pr30', 'pr50', 'pr70', 'pr100')
 
 
 def add_arguments(parser):
@@ -42,14 +41,16 @@ def add_arguments(parser):
     brake.add_argument('--min-hold-s', type=argtypes.non_negative_float,
                        default=BrakeSettings.min_hold_s,
                        help='shortest brake, seconds of frame stamps')
-    brake.add_argument('--sequence-gap-s', type=argtypes.positive_float, default=1.0,
-                       help='a stamp gap longer than this starts a new sequence')
+    brake.add_argument('--sequence-gap-s', type=argtypes.positive_float,
+                       default=BrakeSettings.sequence_gap_s,
+                       help='a stamp gap longer than this (or a stamp going back) starts a new '
+                            "sequence, where the policy restarts (the node's sequence_gap_s)")
     parser.add_argument('--bag-out', action='store_true',
                         help='also write DIR/<bag>_scores/, a rosbag2 MCAP bag of '
-                             f'{scoring.RISK_TOPIC} and {scoring.BRAKE_TOPIC} at the frame '
-                             'stamps')
+                             f'{bag_scoring.RISK_TOPIC} and {bag_scoring.BRAKE_TOPIC} at the '
+                             'frame stamps')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
-    parser.add_argument('--precision', choices=training.PRECISIONS, default='auto',
+    parser.add_argument('--precision', choices=inference.PRECISIONS, default='auto',
                         help='auto = bf16 where the CPU has native bf16, else fp32, as the '
                              'node\'s precision parameter (bf16 risks within ~1e-3 of fp32)')
     parser.add_argument('--batch-size', type=argtypes.positive_int, default=64,
@@ -64,102 +65,45 @@ def add_arguments(parser):
     add_truncated_argument(parser)
 
 
-def bag_names(results):
-    """Return a distinct file-name stem per bag."""
-    names, seen = [], {}
-    for r in results:
-        stem = r.path.stem if r.path.suffix == '.mcap' else r.path.name
-        seen[stem] = seen.get(stem, 0) + 1
-        names.append(stem if seen[stem] == 1 else f'{stem}_{seen[stem]}')
-    return names
-
-
-def _pct(stats, key):
-    value = stats.get('metrics', {}).get(key)
-    return '-' if value is None else f'{100 * value:.1f}'
-
-
-def format_table(summary, names):
-    """Return the per-bag summary table, metrics in percent."""
-    header = (f'{"bag":<24} {"frames":>7} {"seqs":>5} {"alarms":>7} {"events":>6} '
-              f'{"collide":>7}' + ''.join(f' {k.upper():>6}' for k in METRIC_COLUMNS))
-    rows = [header]
-    for name, stats in [*zip(names, summary['bags']), ('all', summary['all'])]:
-        collide = stats.get('collision_frames', '-')
-        rows.append(f'{name[:24]:<24} {stats["frames"]:>7} {stats["sequences"]:>5} '
-                    f'{stats["alarms"]:>7} {stats["brake_events"]:>6} {collide:>7}'
-                    + ''.join(f' {_pct(stats, k):>6}' for k in METRIC_COLUMNS))
-    return '\n'.join(rows)
-
-
-def _subtitle(stats):
-    text = (f'{stats["frames"]} frames, {stats["sequences"]} sequences, {stats["alarms"]} '
-            f'frames braked in {stats["brake_events"]} brake events')
-    if 'auroc' in stats.get('metrics', {}):
-        text += f'; AUROC {_pct(stats, "auroc")} %, AP {_pct(stats, "ap")} %'
-    return text
-
-
-def write_plots(results, names, summary, settings, out):
-    """Write the risk timelines, PR and ROC curves and reliability diagram; return the paths."""
-    written = [plots.risk_timeline(r, settings, out / f'risk_{name}.png', name, _subtitle(s))
-               for r, name, s in zip(results, names, summary['bags'])]
-    labelled = [(name, r.labels, r.risk) for r, name in zip(results, names) if r.labelled]
-    if not labelled:
-        return written
-    curves = [('all', np.concatenate([c[1] for c in labelled]),
-               np.concatenate([c[2] for c in labelled]))]
-    if len(labelled) > 1:
-        curves += labelled[:8]
-    both = [c for c in curves if 0 < c[1].sum() < c[1].size]
-    if both:
-        written.append(plots.pr_curve(both, settings.threshold, out / 'pr.png'))
-        written.append(plots.roc_curve(both, settings.threshold, out / 'roc.png'))
-    written.append(plots.reliability_diagram(curves[0][1], curves[0][2],
-                                             out / 'reliability.png'))
-    return written
-
-
 def main(args):
     """Run the verb; return the exit code."""
     model, record = checkpoint.load_checkpoint(args.checkpoint, args.device)
     try:
-        settings = BrakeSettings(
-            threshold=record.threshold if args.threshold is None else args.threshold,
+        settings = with_threshold(record.threshold, args.threshold, BrakeSettings(
             hysteresis=args.hysteresis, engage_frames=args.engage_frames,
-            min_hold_s=args.min_hold_s)
+            min_hold_s=args.min_hold_s, sequence_gap_s=args.sequence_gap_s))
     except ValueError as err:
         print(f'riskmonitor score: error: {err}', file=sys.stderr)
         return 1
     # One core reads and decompresses the bag while the others run the model.
     torch.set_num_threads(args.threads or max(1, (os.cpu_count() or 2) - 1))
     keep_freed_memory()
-    precision = training.resolve_precision(args.precision, args.device)
+    precision = inference.resolve_precision(args.precision, args.device)
     total = sum(bag.read_info(p, True).message_counts.get(bag.PLAN_TOKEN_TOPIC, 0)
                 for p in args.bags)
     workers = args.workers or (os.cpu_count() or 1)
     started = time.monotonic()
     with tqdm(total=total, desc='score', unit='frame', disable=args.quiet,
               leave=False) as progress:
-        results = scoring_pool.score_bags(
+        results = scoring_workers.score_bags(
             model, args.bags, settings, args.batch_size, precision, args.device,
-            args.sequence_gap_s, args.allow_truncated, progress, workers)
+            args.allow_truncated, progress, workers)
     for path, result in zip(args.bags, results):
         warn_read_report(path, result.report)
     elapsed_s = time.monotonic() - started
     args.out.mkdir(parents=True, exist_ok=True)
     names = bag_names(results)
-    scoring.write_csv(results, args.out / 'frames.csv')
-    summary = scoring.summarize(results)
+    bag_scoring.write_csv(results, args.out / 'frames.csv')
+    summary = bag_scoring.summarize(results)
     summary.update(
         checkpoint=str(args.checkpoint), model=model.cfg.model, members=model.cfg.n_members,
         brake={**asdict(settings), 'threshold_from': 'checkpoint' if args.threshold is None
-               else '--threshold', 'sequence_gap_s': args.sequence_gap_s},
+               else '--threshold'},
         precision=precision, seconds=elapsed_s)
     if args.bag_out:
         custom = {'riskmonitor.checkpoint': Path(args.checkpoint).name,
                   'riskmonitor.threshold': repr(settings.threshold)}
-        summary['bags_out'] = [str(scoring.write_results_bag(
+        summary['bags_out'] = [str(bag_scoring.write_results_bag(
             r, args.out / f'{name}_scores', {**custom, 'riskmonitor.source': str(r.path)}))
             for r, name in zip(results, names)]
     summary['plots'] = [] if args.no_plots else [

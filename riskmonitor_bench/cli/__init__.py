@@ -1,0 +1,1 @@
+"""The `riskmonitor sim` and `riskmonitor bench` verbs."""

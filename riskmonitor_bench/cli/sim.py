@@ -1,0 +1,153 @@
+"""riskmonitor sim: the benchmark world (highway-env scenarios, the small end-to-end planner)."""
+import json
+from pathlib import Path
+
+from tqdm import tqdm
+
+from riskmonitor_ros.cli import args as argtypes
+from riskmonitor_bench import resources
+from riskmonitor_bench.sim import generate, pipeline, scenarios
+from riskmonitor_bench.sim.perception import PerceptionConfig
+
+HELP = 'Run benchmark scenarios closed-loop, generate token bags, train the planner.'
+FORMATTER = argtypes.HelpFormatter
+
+
+def _common(parser, planner=True):
+    if planner:
+        parser.add_argument('--planner', type=argtypes.existing_path, default=None,
+                            help='planner weights (.safetensors) (default: the shipped planner, '
+                                 'riskmonitor_bench/data/planner.safetensors)')
+    parser.add_argument('--seed', type=int, default=0, help='base seed of every run')
+    parser.add_argument('--workers', type=argtypes.positive_int, default=2,
+                        help='worker processes (one core each)')
+    parser.add_argument('--quiet', action='store_true', help='no progress bars')
+
+
+def _expert_arg(parser):
+    parser.add_argument('--expert', choices=scenarios.EXPERTS, default=pipeline.EXPERT,
+                        help="the driver the planner imitates: highway-env's IDM, or IDM that "
+                             'also yields to road users predicted to cross its path')
+
+
+def _scenario_args(parser, runs):
+    parser.add_argument('--split', choices=scenarios.SPLITS, default='test',
+                        help='which scenes: train, val and test scenes are disjoint')
+    parser.add_argument('--set', dest='set_name', choices=scenarios.SETS, default='critical',
+                        help='scenario set: nominal traffic, the three critical types or one')
+    parser.add_argument('--runs', type=argtypes.positive_int, default=runs,
+                        help="runs, spread round-robin over the set's scenes")
+    parser.add_argument('--max-agents', type=argtypes.positive_int,
+                        default=PerceptionConfig().max_agents,
+                        help='perceived agents kept per frame (N_a at most)')
+
+
+def add_arguments(parser):
+    """Declare the sub-subcommands and their arguments."""
+    sub = parser.add_subparsers(dest='sim_command', metavar='COMMAND', required=True)
+    run = sub.add_parser('run', formatter_class=FORMATTER,
+                         help='run scenarios closed-loop and print collision rates',
+                         description='Run scenarios closed-loop (optionally with a RiskMonitor '
+                                     'brake) and print the collision rate per scenario type.')
+    _scenario_args(run, 30)
+    run.add_argument('--brake-checkpoint', type=argtypes.existing_path, default=None,
+                     help='RiskMonitor checkpoint that brakes when its risk reaches the '
+                          'threshold (default: no brake)')
+    run.add_argument('--threshold', type=argtypes.open_unit_interval, default=None,
+                     help="brake threshold; default: the checkpoint's")
+    run.add_argument('--json', type=Path, default=None, help='write the summary as JSON')
+    _common(run)
+    gen = sub.add_parser('generate', formatter_class=FORMATTER, help='write a token bag',
+                         description='Write a token bag of closed-loop runs (no brake): tokens, '
+                                     'collision loss, waypoints, predictions, boxes, metadata.')
+    gen.add_argument('out', type=Path, help='bag directory to write')
+    _scenario_args(gen, 60)
+    gen.add_argument('--overwrite', action='store_true', help='replace an existing bag')
+    _common(gen)
+    tp = sub.add_parser('train-planner', formatter_class=FORMATTER,
+                        help='collect expert runs and train the planner',
+                        description='Collect expert runs on the nominal train and val '
+                                    'scenes and train the planner on them.')
+    tp.add_argument('--out', type=Path, required=True, help='planner weights to write')
+    tp.add_argument('--runs-per-scene', type=argtypes.positive_int,
+                    default=pipeline.EXPERT_RUNS_PER_SCENE['train'],
+                    help='expert runs per nominal train scene')
+    tp.add_argument('--epochs', type=argtypes.positive_int, default=pipeline.PLANNER_EPOCHS,
+                    help='training epochs')
+    _expert_arg(tp)
+    _common(tp, planner=False)
+    regen = sub.add_parser('regenerate', formatter_class=FORMATTER,
+                           help='rebuild planner, datasets, checkpoint and samples from scratch',
+                           description=pipeline.__doc__.split('\n')[0])
+    regen.add_argument('--out', type=Path, default=Path('out/sim'),
+                       help='directory for datasets, logs and figures.json')
+    regen.add_argument('--scale', type=argtypes.positive_float, default=1.0,
+                       help='multiply every run count (1.0 = about 27,000 frames)')
+    regen.add_argument('--planner-epochs', type=argtypes.positive_int,
+                       default=pipeline.PLANNER_EPOCHS, help='planner training epochs')
+    regen.add_argument('--planner', type=Path, default=None,
+                       help='use these trained planner weights instead of collecting expert '
+                            'runs and training a planner (default: train one)')
+    regen.add_argument('--monitor-epochs', type=argtypes.positive_int, default=20,
+                       help='RiskMonitor training epochs')
+    _expert_arg(regen)
+    regen.add_argument('--install', action='store_true',
+                       help='copy planner, checkpoint and sample bags over the committed ones')
+    _common(regen, planner=False)
+
+
+def _print_summary(summary):
+    print(f'{summary["runs"]} runs, {summary["frames"]} frames, collision frames '
+          f'{summary["collision_frames"]} ({100 * summary["collision_frame_share"]:.1f} %)')
+    for kind, t in sorted(summary['by_type'].items()):
+        print(f'  {kind:10s} runs {t["runs"]:4d}  collided {t["collided"]:4d} '
+              f'({100 * t["collision_rate"]:5.1f} %)  collision frames '
+              f'{100 * t["collision_frame_share"]:5.1f} %  brake frames {t["brake_frames"]}')
+
+
+def _run(args):
+    specs = generate.run_specs(args.split, args.set_name, args.runs, args.seed)
+    results = generate.imap_runs(specs, args.planner or resources.PLANNER_PATH, args.workers,
+                                 PerceptionConfig(max_agents=args.max_agents),
+                                 brake_checkpoint=args.brake_checkpoint,
+                                 threshold=args.threshold)
+    runs = [meta for meta, _ in tqdm(results, total=len(specs), unit='run',
+                                     disable=args.quiet)]
+    summary = generate.summarize(runs)
+    _print_summary(summary)
+    if args.json:
+        args.json.write_text(json.dumps({**summary, 'runs_table': runs}, indent=2) + '\n')
+    return 0
+
+
+def main(args):
+    """Run the sub-subcommand; return the exit code."""
+    from riskmonitor_bench.sim import world  # noqa: F401  (here, not in a worker: the 'sim' extra)
+
+    if args.sim_command == 'run':
+        return _run(args)
+    if args.sim_command == 'generate':
+        if args.out.exists() and not args.overwrite:
+            raise FileExistsError(f'{args.out} exists; pass --overwrite to replace it')
+        summary = generate.generate_bag(args.out, args.split, args.set_name, args.runs,
+                                        args.planner or resources.PLANNER_PATH, args.seed,
+                                        args.workers, args.overwrite, not args.quiet,
+                                        PerceptionConfig(max_agents=args.max_agents))
+        print(f'wrote {args.out}: {summary["frames_per_s"]:.1f} frames/s')
+        _print_summary(summary)
+        return 0
+    if args.sim_command == 'train-planner':
+        runs = {**pipeline.EXPERT_RUNS_PER_SCENE, 'train': args.runs_per_scene}
+        info = pipeline.train_default_planner(args.out, runs, args.seed, args.workers,
+                                              args.epochs, not args.quiet, args.expert)
+        expert = info['expert']
+        print(f'expert: {expert["train"]["frames"]} train frames '
+              f'({expert["train"]["collided_runs"]} runs collided), '
+              f'{expert["val"]["frames"]} val')
+        print(f'wrote {args.out}: {json.dumps(info["log"][-2])}')
+        return 0
+    figures = pipeline.regenerate(args.out, args.scale, args.seed, args.workers,
+                                  args.planner_epochs, args.monitor_epochs, args.install,
+                                  not args.quiet, args.planner, args.expert)
+    print(json.dumps(figures, indent=2, sort_keys=True))
+    return 0

@@ -1,0 +1,300 @@
+"""The paper's prediction-driven baselines: RBD, the chained GMM and MC Dropout.
+
+Each reads the planner's own outputs of a frame (frames.PlannerFrames) and maps them to a risk
+behind one interface, Method: `fit` on validation frames, then `score` gives (F,) float64 risks,
+higher = riskier. RBD and GMM read the plan waypoints and the perceived agents' boxes,
+trajectories and mode scores; MC Dropout reruns the planner's plan head on the plan token.
+"""
+from dataclasses import dataclass
+import math
+from typing import Protocol
+
+import numpy as np
+import torch
+from torch import nn
+
+from riskmonitor_bench.evaluation.frames import PlannerFrames
+from riskmonitor_bench.evaluation.timing import median_ms
+from riskmonitor_ros.metrics import average_precision
+from riskmonitor_bench.sim import labels
+from riskmonitor_bench.resources import PLANNER_PATH
+from riskmonitor_bench.sim.planner import AGENT_FEATURES, load_planner, STEP_SCALE_M
+
+CHUNK_FRAMES = 1024  # frames per padded batch: a few MB at N_a = 16
+# sigma0 candidates, m^2: a step-1 standard deviation from 0.22 m to 4.5 m.
+SIGMA0_GRID = tuple(np.geomspace(0.05, 20.0, 25))
+
+
+class Method(Protocol):
+    """A collision-risk method: choose its hyper-parameters on validation, then score frames."""
+
+    name: str
+    is_probability: bool  # scores are probabilities in [0, 1] (ECE is defined)
+
+    def fit(self, val: PlannerFrames) -> None:
+        """Choose hyper-parameters on validation frames (may do nothing)."""
+
+    def score(self, frames: PlannerFrames) -> np.ndarray:
+        """Return (F,) float64 risks, higher = riskier."""
+
+
+@dataclass
+class _Batch:
+    """Frames padded to their largest N_a (at least 1), float64."""
+
+    plans: torch.Tensor  # (B, T, 2)
+    trajectories: torch.Tensor  # (B, A, N_m, T, 2)
+    mode_scores: torch.Tensor  # (B, A, N_m)
+    boxes: torch.Tensor  # (B, A, 5)
+    valid: torch.Tensor  # (B, A) bool
+
+
+def _batches(frames, size=CHUNK_FRAMES):
+    """Yield _Batch of consecutive frames, `size` at a time."""
+    for start in range(0, len(frames), size):
+        index = range(start, min(start + size, len(frames)))
+        counts = [frames.agent_boxes[i].shape[0] for i in index]
+        n_modes, n_steps = frames.trajectories[start].shape[1:3]
+        a_max = max(1, max(counts))
+        trajectories = np.zeros((len(index), a_max, n_modes, n_steps, 2))
+        scores = np.zeros((len(index), a_max, n_modes))
+        boxes = np.zeros((len(index), a_max, 5))
+        for row, (i, n) in enumerate(zip(index, counts)):
+            trajectories[row, :n] = frames.trajectories[i]
+            scores[row, :n] = frames.mode_scores[i]
+            boxes[row, :n] = frames.agent_boxes[i]
+        valid = np.arange(a_max) < np.array(counts)[:, None]
+        yield _Batch(torch.as_tensor(frames.plan_waypoints[start:start + len(index)],
+                                     dtype=torch.float64),
+                     torch.from_numpy(trajectories), torch.from_numpy(scores),
+                     torch.from_numpy(boxes), torch.from_numpy(valid))
+
+
+def _score_batches(batches, score_batch):
+    """Return the (F,) float64 concatenation of score_batch(_Batch) over padded batches."""
+    with torch.no_grad():
+        parts = [score_batch(batch).numpy() for batch in batches]
+    return np.concatenate(parts).astype(np.float64) if parts else np.zeros(0)
+
+
+def boxes_along_trajectories(trajectories, boxes):
+    """Return (..., A, N_m, T, 5) boxes of agents moved along their predicted trajectories.
+
+    trajectories (..., A, N_m, T, 2), boxes (..., A, 5) as perceived now. The heading of a
+    step is its direction of travel, or the perceived heading when the step is shorter than
+    labels.MIN_STEP_M (a stopped agent's direction is noise).
+    """
+    start = boxes[..., None, None, :2].expand(*trajectories.shape[:-2], 1, 2)
+    delta = torch.diff(trajectories, dim=-2, prepend=start)
+    moving = delta.norm(dim=-1) > labels.MIN_STEP_M
+    heading = torch.where(moving, torch.atan2(delta[..., 1], delta[..., 0]),
+                          boxes[..., None, None, 4])
+    size = boxes[..., None, None, 2:4].expand(*trajectories.shape[:-1], 2)
+    return torch.cat([trajectories, size, heading[..., None]], dim=-1)
+
+
+class RBD:
+    """Rule-based discriminator: the planner's collision loss against its own predictions.
+
+    The label's collision loss (labels.collision_loss, 1 m safety distance) of the plan
+    against every perceived agent's box moved along its predicted trajectory: the
+    highest-scoring mode (mode='top') or every mode as an agent of its own (mode='all').
+    With indicator=True the score is loss > 0 as 0 / 1, which is a (hard) probability.
+    """
+
+    def __init__(self, safety_m=labels.SAFETY_DISTANCE_M, mode='top', indicator=False):
+        if mode not in ('top', 'all'):
+            raise ValueError(f"mode must be 'top' or 'all', got {mode!r}")
+        self.safety_m, self.mode, self.indicator = float(safety_m), mode, bool(indicator)
+        self.name = 'rbd_indicator' if indicator else 'rbd'
+        self.is_probability = self.indicator
+
+    def fit(self, val):
+        """Do nothing: RBD has no hyper-parameters to fit."""
+
+    def _loss(self, batch):
+        boxes = boxes_along_trajectories(batch.trajectories, batch.boxes)  # (B, A, N_m, T, 5)
+        n_steps = boxes.shape[-2]
+        if self.mode == 'top':
+            top = batch.mode_scores.argmax(dim=-1)  # (B, A)
+            boxes = boxes.take_along_dim(top[..., None, None, None], dim=2)[:, :, 0]
+            valid = batch.valid[..., None].expand(-1, -1, n_steps)
+        else:
+            b, a, n_m = boxes.shape[:3]
+            boxes = boxes.reshape(b, a * n_m, n_steps, 5)
+            valid = batch.valid.repeat_interleave(n_m, dim=1)[..., None].expand(-1, -1, n_steps)
+        return labels.collision_loss(batch.plans, boxes, valid, self.safety_m)
+
+    def score(self, frames):
+        """Return (F,) collision losses (or 0 / 1 with indicator) of the plans."""
+        loss = _score_batches(_batches(frames), self._loss)
+        return (loss > 0).astype(np.float64) if self.indicator else loss
+
+
+def gaussian_box_mass(mean, variance, center, heading, half_size):
+    """Return the probability mass of isotropic Gaussians N(mean, variance I) over rectangles.
+
+    mean (..., 2), variance (...), center (..., 2), heading (...), half_size (..., 2) as
+    (half length, half width); all broadcast. Exact: in the rectangle's frame an isotropic
+    Gaussian is two independent 1-D normals, so the mass is a product of two CDF differences.
+    """
+    offset = mean - center
+    c, s = torch.cos(heading), torch.sin(heading)
+    along = offset[..., 0] * c + offset[..., 1] * s
+    across = -offset[..., 0] * s + offset[..., 1] * c
+    std = torch.as_tensor(variance, dtype=offset.dtype).sqrt()
+    return (_interval_mass(along, std, half_size[..., 0])
+            * _interval_mass(across, std, half_size[..., 1]))
+
+
+def _normal_cdf(x):
+    # Through erfc, which keeps its relative precision deep in the lower tail (to about
+    # 1e-300); torch.special.ndtr rounds to 0 below x = -8.
+    return 0.5 * torch.special.erfc(-x / math.sqrt(2.0))
+
+
+def _interval_mass(mean, std, half):
+    # P(|X| <= half) for X ~ N(mean, std^2), by symmetry taken in the lower tail (|mean|) so
+    # that far-away agents keep their tiny but ordered probabilities instead of 1 - 1 = 0.
+    distance = mean.abs()
+    return _normal_cdf((half - distance) / std) - _normal_cdf((-half - distance) / std)
+
+
+class GMM:
+    """The paper's chained GMM: each agent's modes as a Gaussian mixture per horizon step.
+
+    For agent a and step k (1-based): p(x_k) = sum_m pi_m N(x_k; mu_{a,k,m}, k sigma0 I);
+    P(c | a, k) is its mass over the ego box at plan waypoint k, P(c | k) =
+    1 - prod_a (1 - P(c | a, k)) and P(c) = 1 - prod_k (1 - P(c | k)). `fit` picks sigma0
+    (m^2) on validation AP over `sigma0_grid`; `sigma0` is the value in use.
+    """
+
+    name = 'gmm'
+    is_probability = True
+
+    def __init__(self, sigma0_grid=SIGMA0_GRID, sigma0=1.0, safety_m=labels.SAFETY_DISTANCE_M):
+        self.sigma0_grid = tuple(float(s) for s in sigma0_grid)
+        if not self.sigma0_grid or min(self.sigma0_grid) <= 0 or sigma0 <= 0:
+            raise ValueError('sigma0 values must be positive')
+        self.sigma0 = float(sigma0)
+        # The box D is the ego box inflated by the label's safety distance: the label calls an
+        # agent within 1 m of the ego box a collision, and P(c) should estimate that event.
+        # The agent's own extent is not added: the paper's mixture is over its position only.
+        self.half_size = torch.tensor([labels.EGO_LENGTH_M / 2 + safety_m,
+                                       labels.EGO_WIDTH_M / 2 + safety_m], dtype=torch.float64)
+        self.validation_ap = {}  # sigma0 -> validation AP, after fit
+
+    def fit(self, val):
+        """Set sigma0 to the grid value with the best average precision on `val`."""
+        if not val.labels.any():
+            raise ValueError('GMM.fit needs validation frames with at least one collision')
+        batches = list(_batches(val))  # padded once for the whole grid
+        self.validation_ap = {s: average_precision(val.labels, self._probability(batches, s))
+                              for s in self.sigma0_grid}
+        self.sigma0 = max(self.validation_ap, key=self.validation_ap.get)
+
+    def _probability(self, batches, sigma0):
+        def batch_probability(batch):
+            n_steps = batch.plans.shape[1]
+            variance = torch.arange(1, n_steps + 1, dtype=torch.float64) * sigma0  # (T,)
+            heading = labels.plan_headings(batch.plans)  # (B, T)
+            mass = gaussian_box_mass(batch.trajectories, variance, batch.plans[:, None, None],
+                                     heading[:, None, None], self.half_size)  # (B, A, N_m, T)
+            p_agent_step = (batch.mode_scores[..., None] * mass).sum(dim=2).clamp(0, 1)
+            p_agent_step = p_agent_step * batch.valid[..., None]  # (B, A, T)
+            # 1 - prod_k (1 - P(c|k)) with 1 - P(c|k) = prod_a (1 - P(c|a,k)): one product
+            # over agents and steps, summed in logs so that small risks do not round to 0.
+            return -torch.expm1(torch.log1p(-p_agent_step).sum(dim=(1, 2)))
+        return _score_batches(batches, batch_probability)
+
+    def score(self, frames):
+        """Return (F,) collision probabilities at the current sigma0."""
+        return self._probability(_batches(frames), self.sigma0)
+
+
+class MCDropout:
+    """Monte Carlo Dropout: the spread of K planned endpoints with the plan head's dropout on.
+
+    Score = trace of the covariance of the K endpoints (last waypoint, m^2). The planner's
+    dropout sits only in plan_head, whose input is the plan token, and everything before it is
+    deterministic; so K stochastic passes of plan_head on the stored plan token are exactly K
+    stochastic passes of the whole planner, at a fraction of the cost (cost_per_frame_ms
+    measures both). The bags store the plan token at bfloat16 precision, as RiskMonitor reads
+    it. Passes are seeded per score call, so the scores are deterministic.
+    """
+
+    name = 'mc_dropout'
+    is_probability = False
+
+    def __init__(self, planner_path=PLANNER_PATH, k=10, seed=0, dropout=None):
+        if k < 2:
+            raise ValueError(f'MC Dropout needs k >= 2 passes for a covariance, got {k}')
+        self.model, _ = load_planner(planner_path)
+        self.k, self.seed = int(k), int(seed)
+        if dropout is not None:  # None keeps the planner's rate (0.1, the paper's)
+            for module in self.model.plan_head.modules():
+                if isinstance(module, nn.Dropout):
+                    module.p = float(dropout)
+
+    def fit(self, val):
+        """Do nothing: MC Dropout has no hyper-parameters to fit."""
+
+    def endpoints(self, plan_token):
+        """Return (B, K, 2) planned endpoints (m, ego frame) of K dropout passes per token."""
+        head, cfg = self.model.plan_head, self.model.cfg
+        head.train()  # dropout on; the other layers of the head have no train mode
+        try:
+            with torch.no_grad():
+                steps = head(plan_token.repeat_interleave(self.k, dim=0))  # (B * K, T * 2)
+        finally:
+            head.eval()
+        # As Planner.forward: waypoints are cumulative steps, in units of STEP_SCALE_M.
+        plan = torch.cumsum(steps.reshape(-1, self.k, cfg.n_steps, 2), dim=2) * STEP_SCALE_M
+        return plan[:, :, -1]
+
+    def score(self, frames):
+        """Return (F,) traces of the endpoint covariance over K passes (m^2)."""
+        tokens = torch.from_numpy(np.ascontiguousarray(frames.plan_token, np.float32))
+        spreads = []
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(self.seed)
+            for start in range(0, len(frames), CHUNK_FRAMES):
+                ends = self.endpoints(tokens[start:start + CHUNK_FRAMES])
+                spreads.append(ends.double().var(dim=1).sum(dim=-1).numpy())
+        return np.concatenate(spreads) if spreads else np.zeros(0)
+
+    def cost_per_frame_ms(self, n_agents=16, repeats=30):
+        """Return the median wall time (ms) of one frame's K passes: plan head only and full.
+
+        'plan_head_ms': K passes of plan_head on one plan token (what score does);
+        'full_planner_ms': K successive full planner passes on one frame of n_agents random
+        agents (MC Dropout on a planner one cannot cut open); 'full_planner_batched_ms': the
+        same K passes as one batch of K.
+        """
+        cfg = self.model.cfg
+        generator = torch.Generator().manual_seed(self.seed)
+        ego = torch.randn(1, cfg.ego_features, generator=generator)
+        agents = torch.randn(1, n_agents, AGENT_FEATURES, generator=generator)
+        mask = torch.ones(1, n_agents, dtype=torch.bool)
+        token = torch.randn(1, cfg.d, generator=generator)
+
+        def full(batch):
+            self.model.plan_head.train()
+            try:
+                with torch.no_grad():
+                    for _ in range(self.k // batch):
+                        self.model(ego.expand(batch, -1), agents.expand(batch, -1, -1),
+                                   mask.expand(batch, -1))
+            finally:
+                self.model.plan_head.eval()
+
+        runs = {'plan_head_ms': lambda: self.endpoints(token),
+                'full_planner_ms': lambda: full(1),
+                'full_planner_batched_ms': lambda: full(self.k)}
+        cost = {'k': self.k, 'n_agents': n_agents, 'threads': torch.get_num_threads()}
+        for key, run in runs.items():
+            cost[key] = median_ms(run, repeats)
+        return cost
+
+
+BASELINES = {'rbd': RBD, 'gmm': GMM, 'mc_dropout': MCDropout}

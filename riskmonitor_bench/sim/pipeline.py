@@ -1,0 +1,154 @@
+"""Regenerate the benchmark world's artefacts from scratch, deterministically under one seed.
+
+1. expert runs (an expert driver of sim/expert.py) on the nominal train and val scenes;
+2. the planner, trained on them (imitation + motion + collision losses);
+3. closed-loop token bags of the planner, one per split and set (no brake);
+4. the default RiskMonitor checkpoint, the training recipe (riskmonitor_ros.recipe, as
+   `riskmonitor train`) on the train bags, evaluated on the test bags;
+5. the small sample bags (few agents) for the demo and the tests.
+With `install`, the planner, checkpoint and sample bags replace the committed ones.
+"""
+import json
+from pathlib import Path
+import shutil
+import time
+
+import torch
+
+from riskmonitor_ros import dataset, inference, recipe, training
+from riskmonitor_ros.checkpoint import load_checkpoint
+from riskmonitor_bench.resources import DEFAULT_CHECKPOINT, PLANNER_PATH, SOURCE_BAGS
+from riskmonitor_bench.sim import generate, scenarios, train_planner
+from riskmonitor_bench.sim.perception import PerceptionConfig
+from riskmonitor_bench.sim.planner import load_planner, PlannerConfig, save_planner
+
+# Runs per bag at scale 1 (about 27,000 frames in all). Critical runs are shorter (they end
+# at the collision), so there are more of them.
+DATASET_RUNS = {
+    ('train', 'nominal'): 340, ('train', 'critical'): 600,
+    ('val', 'nominal'): 60, ('val', 'critical'): 120,
+    ('test', 'nominal'): 160, ('test', 'critical'): 300,
+}
+EXPERT_RUNS_PER_SCENE = {'train': 100, 'val': 8}
+PLANNER_EPOCHS = 10
+EXPERT = 'yielding'  # the expert driver the shipped planner imitates (sim/expert.py)
+SAMPLE_MAX_AGENTS = 4  # keeps the committed sample bags at a few MB
+SAMPLE_RUNS = {'train': 2, 'val': 0, 'test': 1}  # runs per scene of the split
+
+
+def _scaled(n, scale):
+    return max(1, int(round(n * scale)))
+
+
+def train_default_planner(path, expert_runs=EXPERT_RUNS_PER_SCENE, seed=0, workers=2,
+                          epochs=PLANNER_EPOCHS, progress=True, expert=EXPERT):
+    """Collect expert runs, train the planner on them and write it to path; return its info.
+
+    expert_runs: expert runs per nominal scene of the 'train' and the 'val' split; expert: the
+    expert driver's name (sim/expert.py).
+    """
+    counts, samples = {}, {}
+    for split, runs in expert_runs.items():
+        names = [s.name for s in scenarios.select(split, 'nominal')]
+        samples[split], collisions = train_planner.collect_expert(
+            names, runs, seed + (split == 'val'), workers=workers, progress=progress,
+            expert=expert)
+        counts[split] = {'runs': len(names) * runs, 'frames': len(samples[split]),
+                         'collided_runs': collisions}
+    threads = torch.get_num_threads()
+    torch.set_num_threads(max(1, workers))
+    settings = train_planner.PlannerTrainSettings(epochs=epochs, seed=seed)
+    try:
+        model, log = train_planner.train_planner(samples['train'], samples['val'],
+                                                 PlannerConfig(), settings, progress=progress)
+    finally:
+        torch.set_num_threads(threads)
+    info = {'settings': settings.to_dict(), 'log': log, 'expert': counts,
+            'expert_driver': expert}
+    save_planner(path, model, info)
+    return info
+
+
+def regenerate(out_dir, scale=1.0, seed=0, workers=2, planner_epochs=PLANNER_EPOCHS,
+               monitor_epochs=20, install=False, progress=True, planner=None, expert=EXPERT):
+    """Run the whole pipeline into out_dir; return the figures (also in out_dir/figures.json).
+
+    planner: weights of an already trained planner to use instead of steps 1-2; expert: the
+    expert driver of step 1.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figures, start = {'seed': seed, 'scale': scale}, time.perf_counter()
+    planner_path = out / 'planner.safetensors'
+    if planner is None:
+        runs = {split: _scaled(n, scale) for split, n in EXPERT_RUNS_PER_SCENE.items()}
+        info = train_default_planner(planner_path, runs, seed, workers, planner_epochs,
+                                     progress, expert)
+    else:
+        _, info = load_planner(planner)  # checks the file before it is used
+        if Path(planner).resolve() != planner_path.resolve():
+            shutil.copyfile(planner, planner_path)
+    figures.update({f'expert_{k}': v for k, v in info.get('expert', {}).items()})
+    figures['planner'] = info['log'][-2] if len(info.get('log', ())) > 1 else {}
+    bags = {}
+    for (split, set_name), runs in DATASET_RUNS.items():
+        path = out / 'bags' / f'{split}_{set_name}'
+        bags[split, set_name] = path
+        figures[f'{split}_{set_name}'] = generate.generate_bag(
+            path, split, set_name, _scaled(runs, scale), planner_path, seed, workers,
+            overwrite=True, progress=progress)
+    checkpoint = out / 'default_riskmonitor.safetensors'
+    figures.update(train_default_checkpoint(checkpoint, bags, monitor_epochs, seed, progress))
+    figures.update(write_samples(out / 'samples', planner_path, seed, workers, progress))
+    figures['seconds'] = round(time.perf_counter() - start, 1)
+    (out / 'figures.json').write_text(json.dumps(figures, indent=2, sort_keys=True) + '\n')
+    if install:
+        install_artefacts(out)
+    return figures
+
+
+def train_default_checkpoint(path, bags, epochs=20, seed=0, progress=True):
+    """Train the default checkpoint on the train bags, evaluate it on the test bags.
+
+    bags: {(split, set name): bag path}. Returns the test figures
+    {'riskmonitor_test_<set>': metrics}.
+    """
+    precision = inference.resolve_precision('auto', 'cpu')
+    train = dataset.load_dataset([bags['train', s] for s in ('nominal', 'critical')],
+                                 bf16=precision == 'bf16')
+    settings = training.TrainSettings(epochs=epochs, seed=seed, precision=precision)
+    recipe.train_checkpoint(train, path, recipe.Recipe(settings=settings), 'bfloat16',
+                            progress=progress, log=print if progress else (lambda _: None))
+    model, record = load_checkpoint(path)
+    figures = {}
+    for set_name in ('nominal', 'critical'):
+        test = dataset.load_dataset([bags['test', set_name]], d=model.cfg.d,
+                                    n_modes=model.cfg.n_modes)
+        figures[f'riskmonitor_test_{set_name}'] = recipe.evaluate(model, record.threshold,
+                                                                  test)[0]
+    return figures
+
+
+def write_samples(directory, planner_path=PLANNER_PATH, seed=0, workers=2, progress=True):
+    """Write the small sample bags (all scenario types, few agents); return their summaries."""
+    figures = {}
+    for split, per_scene in SAMPLE_RUNS.items():
+        if per_scene:
+            n_runs = per_scene * len(scenarios.select(split, scenarios.KINDS))
+            figures[f'sample_{split}'] = generate.generate_bag(
+                Path(directory) / f'sample_{split}', split, 'all', n_runs, planner_path, seed,
+                workers, overwrite=True, progress=progress,
+                perception=PerceptionConfig(max_agents=SAMPLE_MAX_AGENTS))
+    return figures
+
+
+def install_artefacts(out_dir):
+    """Copy a regeneration's planner, checkpoint and sample bags over the committed ones."""
+    out = Path(out_dir)
+    shutil.copyfile(out / 'planner.safetensors', PLANNER_PATH)
+    shutil.copyfile(out / 'default_riskmonitor.safetensors', DEFAULT_CHECKPOINT)
+    for sample in sorted((out / 'samples').iterdir()):
+        target = SOURCE_BAGS / sample.name
+        if target.exists():
+            shutil.rmtree(target)
+        shutil.copytree(sample, target)

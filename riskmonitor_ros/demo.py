@@ -1,0 +1,230 @@
+"""The demo: the node, the bundled sample bags replayed through it over ROS, and a report.
+
+The whole chain a user runs: `riskmonitor_node` in its own process with the bundled checkpoint,
+the sample bags played onto the planner topics (`replay.Player`, the bytes as recorded), the
+node's per-frame ~/status collected here, then detection quality against the bags' labels, the
+node's latency, and the plots of `riskmonitor score`. `run_demo` returns the report; the
+`riskmonitor demo` verb prints it.
+"""
+import json
+from pathlib import Path
+import threading
+import time
+
+import numpy as np
+from tqdm import tqdm
+
+from riskmonitor_ros import bag, bag_scoring, resources, score_report
+from riskmonitor_ros.brake import with_threshold
+from riskmonitor_ros.checkpoint import load_checkpoint
+from riskmonitor_ros.inference import resolve_precision
+from riskmonitor_ros.node_process import NodeProcess
+from riskmonitor_ros.ros_context import pick_domain, ros_session
+
+QUEUE_DEPTH = 200  # deep queues: the demo wants every frame scored, even on a busy machine
+# Largest risk difference between the node (one frame a pass) and offline scoring (batches of
+# 64, zero-padded) that counts as agreement: the same folded model, so only the rounding of
+# GEMMs of other shapes differs. In bf16 one intermediate activation can round one bf16 step
+# the other way, which moves a risk by up to about 1e-3.
+RISK_TOLERANCE = {'fp32': 1e-6, 'bf16': 2e-3}
+STATUS_TOPIC, DIAGNOSTICS_TOPIC = '/riskmonitor/status', '/diagnostics'
+
+
+class _Collector:
+    """Keep the node's per-frame status messages, keyed by frame stamp."""
+
+    def __init__(self):
+        self.frames = {}  # (bag index, stamp_ns) -> {key: value}
+        self.current = 0  # the bag being played
+        self.node_counters = {}  # the node's last /diagnostics values
+        self.lock = threading.Lock()
+
+    def on_diagnostics(self, msg):
+        status = msg.status[0]
+        if status.name.endswith(': monitor'):
+            self.node_counters = {kv.key: kv.value for kv in status.values}
+
+    def on_status(self, msg):
+        status = msg.status[0]
+        values = {kv.key: kv.value for kv in status.values}
+        if 'risk' not in values:  # a fault status (stale or invalid input)
+            return
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        with self.lock:
+            self.frames[(self.current, stamp)] = values
+
+    def wait_for_counters(self, frames, timeout_s):
+        """Wait until the node's /diagnostics count `frames` scored frames, or timeout_s."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and self.node_counters.get('frames') != str(frames):
+            time.sleep(0.05)
+
+    def wait_for(self, bag_index, count, timeout_s):
+        """Wait until `count` frames of a bag have arrived, or timeout_s."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self.lock:
+                if sum(k[0] == bag_index for k in self.frames) >= count:
+                    return
+            time.sleep(0.05)
+
+
+def _node_results(paths, collected, reference):
+    """Return BagScores built from what the node published, aligned to the bags."""
+    results, missing = [], 0
+    for i, (path, ref) in enumerate(zip(paths, reference)):
+        rows = [collected.get((i, int(s))) for s in ref.stamp_ns]
+        missing += sum(r is None for r in rows)
+        keep = np.array([r is not None for r in rows])
+        rows = [r for r in rows if r is not None]
+        n_members = sum(k.startswith('member_') for k in rows[0]) if rows else 0
+        results.append(bag_scoring.BagScores(
+            path, ref.stamp_ns[keep], ref.sequence[keep], ref.n_agents[keep],
+            ref.collision_loss[keep],
+            np.array([float(r['risk']) for r in rows], np.float32),
+            np.array([[float(r[f'member_{i}_risk']) for r in rows] for i in range(n_members)],
+                     np.float32).reshape(n_members, len(rows)),
+            np.array([r['brake'] == 'true' for r in rows]), ref.report))
+    return results, missing
+
+
+def _play(paths, reference, node_proc, rate, progress):
+    """Play the bags onto the node's topics one by one; return the collector."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from riskmonitor_ros.replay import Player, PlaySettings
+
+    node = Node('riskmonitor_demo')
+    collector = _Collector()
+    node.create_subscription(DiagnosticArray, STATUS_TOPIC, collector.on_status, 100)
+    node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, collector.on_diagnostics, 10)
+    player = Player(node, PlaySettings(rate=rate, qos_overrides={
+        t: {'depth': QUEUE_DEPTH} for t in (bag.PLAN_TOKEN_TOPIC, bag.MOTION_TOKENS_TOPIC)}))
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        infos = [bag.read_info(p) for p in paths]
+        player.advertise(infos, 0.5, wait_for=(bag.PLAN_TOKEN_TOPIC, bag.MOTION_TOKENS_TOPIC),
+                         timeout_s=60)
+        _check_alive(node_proc)
+        deadline = time.monotonic() + 30
+        while node.count_publishers(STATUS_TOPIC) == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        total = sum(sum(i.message_counts.values()) for i in infos)
+        with tqdm(total=total, unit='msg', desc='replay', disable=not progress) as bar:
+            # One bag at a time: bags may reuse stamps, and a frame is known by its stamp.
+            for i, (path, ref) in enumerate(zip(paths, reference)):
+                collector.current = i
+                player.play([path], bar)
+                collector.wait_for(i, ref.stamp_ns.size, timeout_s=10)
+                _check_alive(node_proc)
+        collector.wait_for_counters(len(collector.frames), timeout_s=2.5)
+    finally:
+        player.stop()
+        executor.shutdown()
+        spinner.join(timeout=5)  # a spin thread alive at exit aborts the process in rclpy's C++
+        node.destroy_node()
+    return collector
+
+
+def _check_alive(node_proc):
+    if node_proc.exited() is not None:
+        raise RuntimeError(f'the node exited with code {node_proc.exited()}')
+
+
+def run_demo(out, bags=None, checkpoint=None, rate=32.0, domain_id=None, progress=True,
+             log=print):
+    """Run the demo into directory `out`; return its report (also out/report.json).
+
+    The report's 'failure' is None when every link held: every frame scored by the node, the
+    node's risks equal to offline scoring's within RISK_TOLERANCE and the same brake decisions.
+    """
+    started = time.monotonic()
+    out = Path(out)
+    paths = [Path(p) for p in (bags or resources.sample_bags())]
+    checkpoint = checkpoint or resources.default_checkpoint()
+    model, record = load_checkpoint(checkpoint)  # fails here, clearly, before any process
+    domain = pick_domain(domain_id)
+    out.mkdir(parents=True, exist_ok=True)
+    log(f'demo: {len(paths)} bags, checkpoint {Path(checkpoint).name} '
+        f'({record.config.model} x{record.config.n_members}), ROS domain {domain}')
+    # The reference pass gives stamps, labels and sequences of every frame, and the offline
+    # risks at the node's precision (its default, auto), to compare the node's with.
+    settings = with_threshold(record.threshold)
+    precision = resolve_precision('auto', 'cpu')
+    reference = [bag_scoring.score_bag(model, p, settings, precision=precision) for p in paths]
+    expected = sum(r.stamp_ns.size for r in reference)
+    report = {'frames_played': expected, 'domain_id': domain, 'precision': precision,
+              'risk_tolerance': RISK_TOLERANCE[precision], 'node_log': str(out / 'node.log'),
+              'failure': None}
+    node_proc = NodeProcess(domain, params={'checkpoint': str(checkpoint),
+                                            'qos_depth': QUEUE_DEPTH},
+                            remaps={'plan_token': bag.PLAN_TOKEN_TOPIC,
+                                    'motion_tokens': bag.MOTION_TOKENS_TOPIC},
+                            log_path=out / 'node.log')
+    try:
+        with ros_session(domain):
+            collector = _play(paths, reference, node_proc, rate, progress)
+    except (RuntimeError, bag.BagError) as exc:
+        report['failure'] = str(exc)
+        return report
+    finally:
+        node_proc.stop()
+
+    results, missing = _node_results(paths, collector.frames, reference)
+    latency = np.array([float(v['latency_ms']) for v in collector.frames.values()] or [np.nan])
+    summary = bag_scoring.summarize(results)
+    # The node and offline scoring share the model and the brake policy: they must agree.
+    agree = max((float(np.max(np.abs(r.risk - ref.risk[np.isin(ref.stamp_ns, r.stamp_ns)])))
+                 for r, ref in zip(results, reference) if r.risk.size), default=0.0)
+    brake_mismatch = sum(int(np.sum(r.brake != ref.brake[np.isin(ref.stamp_ns, r.stamp_ns)]))
+                         for r, ref in zip(results, reference))
+    names = score_report.bag_names(results)
+    plot_paths = score_report.write_plots(results, names, summary, settings, out)
+    bag_scoring.write_csv(results, out / 'frames.csv')
+    report.update({
+        'frames_scored_by_node': len(collector.frames), 'frames_missing': missing,
+        'latency_ms': {'p50': float(np.percentile(latency, 50)),
+                       'p99': float(np.percentile(latency, 99))},
+        'max_abs_diff_node_vs_offline': agree, 'brake_mismatches': brake_mismatch,
+        'node_counters': collector.node_counters, 'summary': summary['all'],
+        'table': score_report.format_table(summary, names),
+        'plots': [str(p) for p in plot_paths], 'seconds': time.monotonic() - started})
+    if missing or agree > RISK_TOLERANCE[precision] or brake_mismatch:
+        report['failure'] = (f'{missing} frames not scored by the node, risk difference '
+                             f'{agree:.1e} (tolerance {RISK_TOLERANCE[precision]:.0e}), '
+                             f'{brake_mismatch} brake decisions differ')
+    (out / 'report.json').write_text(json.dumps(report, indent=2) + '\n')
+    return report
+
+
+def format_report(report):
+    """Return the lines a person reads of a demo report that ran to the end."""
+    overall, c = report['summary'], report['node_counters']
+    lines = [report['table'],
+             f'frames: {report["frames_played"]} played, {report["frames_scored_by_node"]} '
+             f'scored by the node, {report["frames_missing"]} missing; node counters: frames '
+             f'{c.get("frames")}, unmatched {c.get("unmatched")}, late {c.get("late")}, resets '
+             f'{c.get("resets")}, rejected {c.get("rejected")}',
+             f'brake events: {overall["brake_events"]} ({overall["alarms"]} frames braked)']
+    if 'auroc' in overall.get('metrics', {}):
+        m = overall['metrics']
+        lines.append(f'detection vs labels: AUROC {100 * m["auroc"]:.1f} %, AP '
+                     f'{100 * m["ap"]:.1f} %, Pr50 {100 * m["pr50"]:.1f} %, collision frames '
+                     f'{overall["collision_frames"]} of {overall["labelled_frames"]}')
+        if 'brake_recall' in overall:
+            lines.append(f'brake: {100 * overall["brake_recall"]:.1f} % of collision frames '
+                         f'braked, {100 * overall.get("brake_precision", 0.0):.1f} % of braked '
+                         'frames collide')
+    lines.append(f'node latency (receipt to publish): p50 {report["latency_ms"]["p50"]:.2f} ms, '
+                 f'p99 {report["latency_ms"]["p99"]:.2f} ms; node vs offline '
+                 f'({report["precision"]}): '
+                 f'risk max |diff| {report["max_abs_diff_node_vs_offline"]:.1e} (tolerance '
+                 f'{report["risk_tolerance"]:.0e}), {report["brake_mismatches"]} brake decisions '
+                 'differ')
+    lines.append(f'plots: {", ".join(report["plots"])}')
+    return '\n'.join(lines)

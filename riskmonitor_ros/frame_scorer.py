@@ -1,0 +1,66 @@
+"""Score one planner frame with a checkpoint's ensemble: all members in one batched pass.
+
+In bf16 the weights are cast once at load (inference.inference_model), not per call as autocast
+does: for a single frame autocast's weight casts cost more than its faster GEMMs save (N_a 50:
+2.0 ms a frame with bf16 weights, 2.7 fp32, 3.6 autocast; N_a 300: 3.7, 11.4 and 7.0 ms; one
+thread, AMX CPU).
+Risks move by about 1e-4 against fp32.
+"""
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from riskmonitor_ros.checkpoint import load_checkpoint
+from riskmonitor_ros.inference import dtype_of, inference_model, PRECISIONS, resolve_precision
+from riskmonitor_ros.model import predict_risk
+
+WARM_AGENTS = 64  # agent counts warmed up at load: 0.4 s in bf16 on this machine
+
+
+class RiskScorer:
+    """A loaded ensemble that turns (plan token, motion tokens) into risks."""
+
+    def __init__(self, checkpoint_path, device='cpu', threads=0, precision='auto'):
+        """precision: 'bf16', 'fp32' or 'auto' (bf16 where the device computes it natively)."""
+        if precision not in PRECISIONS:
+            raise ValueError(f'precision must be one of {PRECISIONS}, got {precision!r}')
+        if threads:
+            torch.set_num_threads(int(threads))
+        model, self.record = load_checkpoint(checkpoint_path, device)
+        self.device = device
+        self.precision = resolve_precision(precision, device)
+        self._dtype = dtype_of(self.precision)
+        self.model = inference_model(model, self.precision)
+        self.path = Path(checkpoint_path)
+        # torch initialises lazily, and in bf16 oneDNN builds its kernels for every new agent
+        # count (about 4 ms more at its first frame): one pass per count up to WARM_AGENTS now
+        # keeps the first real frames fast. Larger counts pay that once, at their first frame.
+        for n_agents in (*range(WARM_AGENTS + 1), 8):
+            self.score(np.zeros(self.d, np.float32),
+                       np.zeros((n_agents, self.n_modes, self.d), np.float32))
+
+    @property
+    def d(self):
+        """Return the token width the checkpoint was trained on."""
+        return self.model.cfg.d
+
+    @property
+    def n_modes(self):
+        """Return N_m."""
+        return self.model.cfg.n_modes
+
+    @property
+    def n_members(self):
+        """Return the ensemble size."""
+        return self.model.cfg.n_members
+
+    def score(self, plan_token, motion_tokens):
+        """Return (ensemble risk, member risks (E,)) for plan (d,) and motion (N_a, N_m, d)."""
+        with torch.inference_mode():
+            plan = torch.as_tensor(plan_token, device=self.device).view(1, self.d)
+            motion = torch.as_tensor(motion_tokens, device=self.device).unsqueeze(0)
+            plan, motion = plan.to(self._dtype), motion.to(self._dtype)
+            mask = torch.ones(motion.shape[:2], dtype=torch.bool, device=self.device)
+            risk, members = predict_risk(self.model, plan, motion, mask)
+        return float(risk[0]), members[:, 0].cpu().numpy().astype(np.float64)

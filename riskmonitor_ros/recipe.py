@@ -1,0 +1,133 @@
+"""The training recipe: from token frames to a checkpoint, the same for every caller.
+
+`riskmonitor train`, the benchmark world's regeneration and `bench paper` all make their
+checkpoints here: a split by whole sequences (drives), the ensemble size (fixed, or chosen on
+validation AP), the bagged ensemble trained on the train frames, the brake threshold chosen on
+the validation frames (max F1), and the record that makes the checkpoint self-describing.
+"""
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from riskmonitor_ros import checkpoint, dataset, metrics, training
+from riskmonitor_ros.model import INPUTS, ModelConfig
+
+
+class RecipeError(ValueError):
+    """The frames cannot make a checkpoint under this recipe (one line, for the user)."""
+
+
+@dataclass
+class Recipe:
+    """What is trained: the architecture's choices and the optimisation settings."""
+
+    model: str = 'riskmonitor'  # or 'lpfcn', the plan-token-only baseline
+    inputs: str = INPUTS[0]  # the tokens a riskmonitor model reads (the feature ablation)
+    ensemble: int | str = 4  # bagging ensemble size, or 'auto': best validation AP
+    layers: int = 1  # cross-attention decoder layers; the paper finds one enough
+    val_split: float = 0.2  # share of frames, as whole sequences, held out for validation
+    settings: training.TrainSettings = field(default_factory=training.TrainSettings)
+
+    def config(self, data, n_members):
+        """Return the ModelConfig of this recipe for a dataset's token geometry."""
+        return ModelConfig(model=self.model, d=data.d, n_modes=data.n_modes,
+                           n_members=n_members, n_layers=self.layers, inputs=self.inputs)
+
+
+@dataclass
+class Fitted:
+    """A trained ensemble with its threshold and what validation said of it."""
+
+    model: object
+    threshold: float
+    threshold_rule: str
+    validation: dict  # metrics.classification_report of the validation frames ({} if none)
+    log: dict  # training.train_ensemble's log
+    selection: dict = field(default_factory=dict)  # ensemble size -> validation AP ('auto')
+
+
+def split(data, recipe):
+    """Return (train index, val index): whole sequences, seeded by the recipe's seed."""
+    return dataset.split_by_sequence(data, recipe.val_split,
+                                     np.random.default_rng(recipe.settings.seed))
+
+
+def _train_and_validate(train_data, train_idx, val_data, val_idx, cfg, recipe, device,
+                        progress):
+    model, log = training.train_ensemble(train_data, train_idx, cfg, recipe.settings, device,
+                                         progress=progress)
+    risks, _ = training.score_dataset(model, val_data, val_idx, device=device)
+    labels = val_data.labels[val_idx]
+    report = metrics.classification_report(labels, risks) if val_idx.size else {}
+    return model, log, labels, risks, report
+
+
+def fit(train_data, train_idx, val_data, val_idx, recipe, device='cpu', progress=True,
+        log=print):
+    """Train the recipe's ensemble on train frames, choose its threshold on val; return Fitted."""
+    train_idx, val_idx = np.asarray(train_idx), np.asarray(val_idx)
+    n_pos = int(train_data.labels[train_idx].sum())
+    if n_pos == 0:
+        raise RecipeError('the training frames have no collision frame (collision_loss > 0)')
+    val_labels = val_data.labels[val_idx]
+    val_has_both = 0 < val_labels.sum() < val_idx.size
+    selection = {}
+    if recipe.ensemble == 'auto':
+        if not val_has_both:
+            raise RecipeError('--ensemble auto needs validation frames of both classes')
+        n_neg = train_idx.size - n_pos
+        for n in (n for n in training.ENSEMBLE_CANDIDATES if n <= n_neg):
+            *_, report = _train_and_validate(train_data, train_idx, val_data, val_idx,
+                                             recipe.config(train_data, n), recipe, device,
+                                             progress)
+            selection[n] = report['ap']
+            log(f'  ensemble {n:2d}: validation AP {100 * report["ap"]:.1f} %')
+        n_members = max(selection, key=selection.get)
+    else:
+        n_members = int(recipe.ensemble)
+    model, train_log, labels, risks, report = _train_and_validate(
+        train_data, train_idx, val_data, val_idx, recipe.config(train_data, n_members), recipe,
+        device, progress)
+    return Fitted(model, training.choose_threshold(labels, risks),
+                  'max F1 on validation' if val_has_both else 'default 0.5', report, train_log,
+                  selection)
+
+
+def record(fitted, data, train_idx, val_idx, recipe, extra=None):
+    """Return the checkpoint record (info) of a Fitted ensemble trained on `data`."""
+    return {
+        'planner_tokens': {'d': data.d, 'n_modes': data.n_modes},
+        'data': {**dataset.describe(data), 'bags': [Path(p).name for p in data.bag_paths],
+                 'train_frames': int(np.asarray(train_idx).size),
+                 'val_frames': int(np.asarray(val_idx).size)},
+        'validation': fitted.validation,
+        'threshold_rule': fitted.threshold_rule,
+        'settings': recipe.settings.to_dict(),
+        'training': fitted.log,
+        'ensemble_selection_val_ap': {str(k): v for k, v in fitted.selection.items()},
+        **(extra or {}),
+    }
+
+
+def train_checkpoint(data, out, recipe, weights_dtype='float32', device='cpu', progress=True,
+                     log=print):
+    """Split `data`, fit the recipe, write the checkpoint to `out`; return (Fitted, split)."""
+    train_idx, val_idx = split(data, recipe)
+    log(f'{len(data)} frames in {np.unique(data.sequence).size} sequences: train '
+        f'{train_idx.size} ({int(data.labels[train_idx].sum())} collision), validation '
+        f'{val_idx.size} ({int(data.labels[val_idx].sum())} collision)')
+    fitted = fit(data, train_idx, data, val_idx, recipe, device, progress, log)
+    checkpoint.save_checkpoint(out, fitted.model, fitted.threshold,
+                               record(fitted, data, train_idx, val_idx, recipe), weights_dtype)
+    return fitted, (train_idx, val_idx)
+
+
+def evaluate(model, threshold, data, batch_size=256, device='cpu', progress=False):
+    """Return (the paper's metrics with alarms at `threshold`, risks) of a model on `data`."""
+    risks, _ = training.score_dataset(model, data, batch_size=batch_size, device=device,
+                                      progress=progress)
+    report = metrics.classification_report(data.labels, risks)
+    report['threshold'] = float(threshold)
+    report['alarms'] = int((risks >= threshold).sum())
+    return report, risks

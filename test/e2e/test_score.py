@@ -1,0 +1,242 @@
+"""riskmonitor score against the model called directly, the brake policy and the metrics."""
+import csv
+import json
+import platform
+
+import numpy as np
+from PIL import Image
+import pytest
+import torch
+
+from riskmonitor_ros import (bag, bag_scoring, brake, dataset, metrics, scoring_workers,
+                             synthetic)
+from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint
+from riskmonitor_ros.allocator import keep_freed_memory
+from riskmonitor_ros.cli.main import main
+from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
+
+D = 32
+
+
+@pytest.fixture(scope='module')
+def files(tmp_path_factory):
+    root = tmp_path_factory.mktemp('score')
+    spec = synthetic.SyntheticSpec(d=D, sequences=8, frames_per_sequence=12, seed=2)
+    synthetic.write_bag(root / 'drives', spec)
+    with bag.BagWriter(root / 'unlabelled', custom_data={dataset.META_N_MODES: '6'}) as writer:
+        for stamp, tensors in synthetic.generate_frames(spec):
+            del tensors[bag.COLLISION_LOSS_TOPIC]
+            writer.write_frame(stamp, tensors)
+    torch.manual_seed(0)
+    cfg = ModelConfig(d=D, n_modes=6, n_members=3, n_heads=4, ffn_dim=32, hidden_dim=16)
+    save_checkpoint(root / 'rm.safetensors', build_model(cfg), 0.5)
+    return root
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def _direct(ckpt, bag_path):
+    """Return (stamps, risks, member risks (E, F), labels) with the model called frame by frame."""
+    model, _ = load_checkpoint(ckpt)
+    stamps, risks, members, labels = [], [], [], []
+    for frame in bag.iter_frames(bag_path, topics=bag.TOKEN_TOPICS[:2]):
+        plan = torch.from_numpy(frame.tensors[bag.PLAN_TOKEN_TOPIC].copy())  # (1, d)
+        motion = torch.from_numpy(frame.tensors[bag.MOTION_TOKENS_TOPIC].reshape(
+            1, -1, 6, D).copy())
+        risk, member = predict_risk(model, plan, motion, torch.ones(motion.shape[:2], dtype=bool))
+        stamps.append(frame.stamp_ns)
+        risks.append(float(risk[0]))
+        members.append(member[:, 0].numpy())
+    for frame in bag.iter_frames(bag_path, topics=bag.TOKEN_TOPICS[2:]):
+        labels.append(frame.tensors[bag.COLLISION_LOSS_TOPIC][0, 0] > 0)
+    return np.array(stamps), np.array(risks), np.array(members).T, np.array(labels, bool)
+
+
+def _brake_per_sequence(risks, stamps, settings):
+    """The node's policy, restarted where the stamps jump by more than 1 s."""
+    cuts = np.flatnonzero(np.diff(stamps) > 1e9) + 1
+    return np.concatenate([brake.brake_series(r, s * 1e-9, settings)
+                           for r, s in zip(np.split(risks, cuts), np.split(stamps, cuts))])
+
+
+def _is_png(path):
+    assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n', path
+    assert path.stat().st_size > 10_000, path
+    with Image.open(path) as image:
+        assert image.width >= 500 and image.height >= 400, (path, image.size)
+
+
+def test_score_matches_the_model_brake_policy_and_metrics(files, tmp_path, capsys):
+    out = tmp_path / 'out'
+    argv = ['score', str(files / 'rm.safetensors'), str(files / 'drives'), '--out', str(out),
+            '--precision', 'fp32', '--threshold', '0.45', '--engage-frames', '2',
+            '--min-hold-s', '0.3', '--bag-out', '--quiet']
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    stamps, risks, members, labels = _direct(files / 'rm.safetensors', files / 'drives')
+    rows = _rows(out / 'frames.csv')
+    assert [int(r['stamp_ns']) for r in rows] == stamps.tolist()
+    assert [float(r['risk']) for r in rows] == pytest.approx(risks.tolist(), abs=1e-6)
+    for i in range(3):
+        assert [float(r[f'member_{i}_risk']) for r in rows] == pytest.approx(
+            members[i].tolist(), abs=1e-6)
+    assert [r['label'] for r in rows] == [str(int(x)) for x in labels]
+    settings = brake.BrakeSettings(threshold=0.45, hysteresis=0.1, engage_frames=2,
+                                   min_hold_s=0.3)
+    expected_brake = _brake_per_sequence(np.array([float(r['risk']) for r in rows]), stamps,
+                                         settings)
+    assert [r['brake'] == '1' for r in rows] == expected_brake.tolist()
+    assert expected_brake.any() and not expected_brake.all()
+
+    summary = json.loads((out / 'summary.json').read_text())
+    stats = summary['all']
+    assert stats['frames'] == len(rows) == 96 and stats['sequences'] == 8
+    assert stats['alarms'] == int(expected_brake.sum())
+    onsets = expected_brake & ~np.r_[False, expected_brake[:-1]]
+    onsets[np.flatnonzero(np.diff(stamps) > 1e9) + 1] = expected_brake[
+        np.flatnonzero(np.diff(stamps) > 1e9) + 1]
+    assert stats['brake_events'] == int(onsets.sum())
+    report = metrics.classification_report(labels, risks)
+    assert stats['metrics'].keys() == report.keys()
+    for key, value in report.items():
+        assert stats['metrics'][key] == pytest.approx(value, abs=1e-5), key
+    assert summary['brake']['threshold'] == 0.45 and summary['precision'] == 'fp32'
+    assert 'drives' in printed and 'AUROC' in printed
+
+    for name in ('risk_drives.png', 'pr.png', 'roc.png', 'reliability.png'):
+        _is_png(out / name)
+    messages = list(bag.iter_messages(out / 'drives_scores'))
+    risk_msgs = [m for m in messages if m[0] == '/riskmonitor/risk']
+    brake_msgs = [m for m in messages if m[0] == '/riskmonitor/brake']
+    assert [m[1] for m in risk_msgs[:1] + brake_msgs[:1]] == ['std_msgs/msg/Float32',
+                                                              'std_msgs/msg/Bool']
+    assert [m[2] for m in risk_msgs] == [m[2] for m in brake_msgs] == stamps.tolist()
+    assert [m[3].data for m in risk_msgs] == pytest.approx(risks.tolist(), abs=1e-6)
+    assert [m[3].data for m in brake_msgs] == expected_brake.tolist()
+
+
+def test_default_brake_settings_are_the_nodes(files, tmp_path):
+    out = tmp_path / 'out'
+    assert main(['score', str(files / 'rm.safetensors'), str(files / 'drives'), '--out',
+                 str(out), '--precision', 'fp32', '--no-plots', '--quiet']) == 0
+    summary = json.loads((out / 'summary.json').read_text())
+    defaults = brake.BrakeSettings()
+    assert summary['brake'] == {'threshold': 0.5, 'hysteresis': defaults.hysteresis,
+                                'engage_frames': defaults.engage_frames,
+                                'min_hold_s': defaults.min_hold_s,
+                                'threshold_from': 'checkpoint', 'sequence_gap_s': 1.0}
+    assert summary['plots'] == [] and not list(out.glob('*.png'))
+
+
+def test_bf16_stays_close_to_fp32(files, tmp_path):
+    assert main(['score', str(files / 'rm.safetensors'), str(files / 'drives'), '--out',
+                 str(tmp_path), '--precision', 'bf16', '--no-plots', '--quiet']) == 0
+    _, risks, _, _ = _direct(files / 'rm.safetensors', files / 'drives')
+    got = [float(r['risk']) for r in _rows(tmp_path / 'frames.csv')]
+    assert got == pytest.approx(risks.tolist(), abs=2e-2)
+
+
+def test_unlabelled_bag_scores_without_metrics(files, tmp_path, capsys):
+    assert main(['score', str(files / 'rm.safetensors'), str(files / 'unlabelled'),
+                 str(files / 'drives'), '--out', str(tmp_path), '--precision', 'fp32',
+                 '--quiet']) == 0
+    rows = _rows(tmp_path / 'frames.csv')
+    unlabelled = [r for r in rows if r['bag'].endswith('unlabelled')]
+    assert len(unlabelled) == 96 and {r['label'] for r in unlabelled} == {''}
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert 'metrics' not in summary['bags'][0] and 'metrics' in summary['bags'][1]
+    assert summary['all']['labelled_frames'] == 96 and summary['all']['frames'] == 192
+    _is_png(tmp_path / 'risk_unlabelled.png')
+    assert main(['score', str(files / 'rm.safetensors'), str(files / 'unlabelled'), '--out',
+                 str(tmp_path / 'only'), '--quiet']) == 0
+    assert sorted(p.name for p in (tmp_path / 'only').glob('*.png')) == ['risk_unlabelled.png']
+    assert 'AUROC' in capsys.readouterr().out  # the column, with '-' in it
+
+
+def test_bad_input_is_one_line_naming_the_file(files, tmp_path, capsys):
+    garbage = tmp_path / 'garbage.mcap'
+    garbage.write_bytes(b'not an mcap file at all' * 100)
+    ckpt = str(files / 'rm.safetensors')
+    cases = [
+        (['score', ckpt, str(garbage)], 'garbage.mcap'),
+        (['score', str(garbage), str(files / 'drives')], 'garbage.mcap'),
+        (['score', ckpt, str(files / 'drives'), '--threshold', '0.05', '--hysteresis', '0.1'],
+         'hysteresis'),
+    ]
+    for argv, name in cases:
+        assert main(argv + ['--out', str(tmp_path / 'o'), '--quiet']) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and name in err[0] and err[0].startswith('riskmonitor score:'), err
+    d16 = tmp_path / 'd16'
+    synthetic.write_bag(d16, synthetic.SyntheticSpec(d=16, sequences=1, frames_per_sequence=2))
+    assert main(['score', ckpt, str(d16), '--out', str(tmp_path / 'o'), '--quiet']) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'd16' in err[0], err
+
+
+def test_batches_are_the_frames_zero_padded(tmp_path):
+    rng = np.random.default_rng(3)
+    agents = [2, 0, 5, 1, 1, 0, 3, 7, 2, 2, 0, 4, 6, 1]  # capacity grows; batches compact
+    path = tmp_path / 'agents'
+    with bag.BagWriter(path, custom_data={dataset.META_N_MODES: '6'}) as writer:
+        for i, n in enumerate(agents):
+            writer.write_frame(10**18 + i * 10**8, {
+                bag.PLAN_TOKEN_TOPIC: rng.standard_normal((1, D)).astype(np.float32),
+                bag.MOTION_TOKENS_TOPIC: rng.standard_normal((n * 6, D)).astype(np.float32)})
+    frames = list(bag.iter_frames(path, topics=bag.TOKEN_TOPICS[:2]))
+    for batch_size in (1, 3, 4, 64):
+        start = 0
+        for batch in bag_scoring.read_batches(path, D, 6, batch_size):
+            chunk = frames[start:start + batch_size]
+            motions = [f.tensors[bag.MOTION_TOKENS_TOPIC].reshape(-1, 6, D) for f in chunk]
+            expected = np.zeros((len(chunk), max(len(m) for m in motions), 6, D), np.float32)
+            for row, motion in zip(expected, motions):
+                row[:len(motion)] = motion
+            np.testing.assert_array_equal(batch.motion_tokens.numpy(), expected)
+            assert batch.motion_tokens.is_contiguous()
+            np.testing.assert_array_equal(batch.n_agents, [len(m) for m in motions])
+            np.testing.assert_array_equal(batch.plan_token, np.concatenate(
+                [f.tensors[bag.PLAN_TOKEN_TOPIC] for f in chunk]))
+            start += len(chunk)
+        assert start == len(frames)
+
+
+def test_freed_memory_is_kept_with_glibc():
+    assert keep_freed_memory() == (platform.libc_ver()[0] == 'glibc')
+
+
+class _Progress:
+    def __init__(self):
+        self.n = 0
+
+    def update(self, n):
+        self.n += n
+
+
+def test_worker_processes_give_the_one_process_results_in_bag_order(files, tmp_path):
+    model, record = load_checkpoint(files / 'rm.safetensors')
+    settings = brake.BrakeSettings(threshold=0.45)
+    paths = [files / 'unlabelled', files / 'drives', files / 'unlabelled']
+    one = scoring_workers.score_bags(model, paths, settings, 16, 'fp32', workers=1)
+    progress = _Progress()
+    two = scoring_workers.score_bags(model, paths, settings, 16, 'fp32', progress=progress,
+                                     workers=2)
+    assert [r.path for r in two] == paths
+    for a, b in zip(one, two):
+        for field in ('stamp_ns', 'sequence', 'n_agents', 'risk', 'member_risk', 'brake'):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+        np.testing.assert_array_equal(a.collision_loss, b.collision_loss)  # NaN where unlabelled
+        assert a.report.frames == b.report.frames == a.risk.size
+    assert progress.n == sum(r.risk.size for r in one)
+
+
+def test_a_bad_bag_in_a_worker_is_one_line_naming_it(files, tmp_path, capsys):
+    garbage = tmp_path / 'garbage.mcap'
+    garbage.write_bytes(b'not an mcap file at all' * 100)
+    assert main(['score', str(files / 'rm.safetensors'), str(files / 'drives'), str(garbage),
+                 '--out', str(tmp_path / 'o'), '--workers', '2', '--quiet']) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'garbage.mcap' in err[0], err

@@ -1,0 +1,120 @@
+"""riskmonitor watch: the renderer on hand-made states, and the verb against a running node."""
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from ros_harness import (Client, controlled_checkpoint, motion_tokens, MOTION_TOPIC,
+                         next_domain_id, PLAN_TOPIC, plan_token, publish_frame,
+                         ros_env, stamp, start_node)
+from sensor_msgs.msg import Image
+
+from riskmonitor_ros.watch_view import render, sparkline, WatchState
+
+HEALTH = {'frames': '70', 'unmatched': '2', 'duplicates': '0', 'late': '1', 'resets': '0',
+          'rejected': '3', 'rejected_non_finite': '3', 'rejected_width': '0',
+          'latency_p50_ms': '2.000', 'latency_p99_ms': '3.900', 'enabled': 'true'}
+
+
+def _state():
+    state = WatchState('/riskmonitor', started_s=0.0)
+    for i in range(70):
+        state.on_risk(i / 70, i * 0.1)
+    state.on_brake(True, 6.0)
+    state.on_status(1, 'brake', {'risk': '0.985714', 'member_0_risk': '0.970000',
+                                 'member_1_risk': '0.990000', 'brake': 'true',
+                                 'threshold': '0.527000', 'latency_ms': '2.125',
+                                 'input_age_ms': '5.000'}, 6.9)
+    state.on_diagnostics(2, 'invalid input messages', HEALTH, 6.5)
+    return state
+
+
+def test_render_shows_risk_history_brake_level_and_counters():
+    text = '\n'.join(render(_state(), 7.0))
+    assert 'risk      0.986   threshold 0.527' in text
+    assert sparkline([i / 70 for i in range(10, 70)]) in text and 'last 60 frames' in text
+    assert 'members   0.970 0.990' in text
+    assert 'BRAKE' in text and 'for 1.0 s' in text
+    assert '10.0 Hz' in text and 'frames 70' in text and '0.1 s ago' in text
+    assert 'last 2.12 ms' in text and 'p50 2.00 ms' in text and 'p99 3.90 ms' in text
+    assert 'ERROR  invalid input messages' in text
+    assert 'rejected  3 (non_finite 3)' in text and 'unmatched 2' in text and 'late 1' in text
+    assert '\x1b[' not in text
+    coloured = '\n'.join(render(_state(), 7.0, colour=True))
+    assert '\x1b[31mERROR\x1b[0m' in coloured and '\x1b[31m0.986\x1b[0m' in coloured
+
+
+def test_render_before_anything_arrived_and_after_a_fault():
+    state = WatchState('/rm')
+    text = '\n'.join(render(state, state.started_s + 3))
+    assert 'no frame yet' in text and 'no /diagnostics yet' in text and 'never' in text
+    state.on_risk(0.2, 1.0)
+    state.on_brake(True, 5.0)
+    state.on_status(3, 'no complete frame for 1.0 s', {'fault': 'stale', 'brake': 'true'}, 5.0)
+    state.on_diagnostics(3, 'no complete frame for over 1.0 s', {'frames': '1'}, 5.0)
+    text = '\n'.join(render(state, 6.0))
+    assert 'fault: stale' in text and 'STALE' in text and '5.0 s ago' in text
+
+
+def test_sparkline_and_rate():
+    assert sparkline([0.0, 0.5, 1.0, 2.0, -1.0]) == '▁▅██▁'
+    state = WatchState('/rm')
+    for i in range(30):
+        state.on_risk(0.1, 100.0 + i / 20)
+    assert state.rate_hz(101.5) == pytest.approx(20.0)
+    assert state.rate_hz(200.0) == 0.0
+
+
+def _watch(domain, *extra):
+    return subprocess.Popen([sys.executable, '-m', 'riskmonitor_ros.cli.main', 'watch', *extra],
+                            env=ros_env(domain), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+@pytest.fixture
+def running_node(tmp_path):
+    domain = next_domain_id()
+    node = start_node(domain, controlled_checkpoint(tmp_path / 'ctl.safetensors'), tmp_path,
+                      timeout_s=30.0)
+    client = Client(domain)
+    plan_pub = client.node.create_publisher(Image, PLAN_TOPIC, 10)
+    motion_pub = client.node.create_publisher(Image, MOTION_TOPIC, 10)
+    assert client.spin_until(lambda: plan_pub.get_subscription_count() > 0
+                             and motion_pub.get_subscription_count() > 0, 30), node.log()
+    yield domain, client, plan_pub, motion_pub
+    client.close()
+    assert node.stop() == 0, node.log()
+
+
+def test_watch_shows_a_running_node_and_exits_after_its_duration(running_node):
+    domain, client, plan_pub, motion_pub = running_node
+    watch = _watch(domain, '--duration', '7')
+    assert client.spin_until(lambda: client.node.count_subscribers('/riskmonitor/risk') > 0,
+                             10)
+    # Frames at 10 Hz for 3 s: the watch sees them however late its subscriptions matched.
+    for i in range(30):
+        publish_frame(plan_pub, motion_pub, stamp(i), plan_token(True), motion_tokens(2, i))
+        client.spin_for(0.1)
+    out, err = watch.communicate(timeout=20)
+    assert watch.returncode == 0, err
+    last = out.strip().split('\n\n')[-1]  # a snapshot a second into the pipe, then the last
+    assert 'risk      0.993   threshold 0.500' in last, out
+    assert 'BRAKE' in last and 'health    OK' in last, last
+    assert 0 < int(re.search(r'frames (\d+)', last).group(1)) <= 30, last  # the node's count
+    assert re.search(r'rate      [1-9]\d*\.\d Hz', last) and 'rejected  0 (none)' in last, last
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_watch_exits_cleanly_on_a_signal(running_node, sig):
+    domain, client, *_ = running_node
+    watch = _watch(domain)
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline and client.node.count_subscribers('/diagnostics') < 1:
+        client.spin_for(0.1)
+    client.spin_for(1.5)
+    watch.send_signal(sig)
+    out, err = watch.communicate(timeout=10)
+    assert watch.returncode == 0, err
+    assert 'riskmonitor watch  /riskmonitor' in out and 'Traceback' not in err
