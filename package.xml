@@ -10,17 +10,24 @@
   <maintainer email="maintainers@users.noreply.github.com">riskmonitor_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Exactly what riskmonitor_ros and its launch file import at run time
+       (test/unit/test_package_manifest.py checks it). The benchmark world, riskmonitor_bench,
+       is not part of the vehicle package: pip install '.[sim]' in a source checkout. -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
   <!-- Not in rosdep's default keys: install with pip (see README): torch==2.13.0, mcap,
        mcap-ros2-support, safetensors. -->
 

@@ -21,7 +21,6 @@ the weights once at start-up).
 import argparse
 import os
 from pathlib import Path
-import subprocess
 import sys
 import tempfile
 import time
@@ -38,9 +37,11 @@ from riskmonitor_ros import tokens
 from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint
 from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
 from riskmonitor_ros.node import RiskMonitorNode, spin
+from riskmonitor_ros.node_process import NodeProcess, ros_env
+from riskmonitor_ros.ros_context import pick_domain
 
 PLAN, MOTION = '/planner/plan_token', '/planner/motion_tokens'
-REMAP = ['-r', f'plan_token:={PLAN}', '-r', f'motion_tokens:={MOTION}']
+REMAPS = {'plan_token': PLAN, 'motion_tokens': MOTION}
 
 
 class EchoNode(Node):
@@ -103,16 +104,13 @@ def run_role(role, ros_args):
     spin(node)
 
 
-def start(kind, checkpoint, env, threads, precision):
-    params = ['-p', f'checkpoint:={checkpoint}', '-p', 'timeout_s:=30.0',
-              '-p', f'threads:={threads}', '-p', f'precision:={precision}']
-    if kind == 'node':
-        cmd = [sys.executable, '-m', 'riskmonitor_ros.node', '--ros-args', *params, *REMAP]
-    else:
-        cmd = [sys.executable, __file__, '--role', kind, '--ros-args', *REMAP]
-        if kind != 'echo':
-            cmd += params
-    return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+def start(kind, checkpoint, domain_id, threads, precision):
+    """Start the node of `kind` in a child process (riskmonitor_node, or a role of this script)."""
+    params = {'checkpoint': str(checkpoint), 'timeout_s': 30.0, 'threads': int(threads),
+              'precision': precision}
+    command = None if kind == 'node' else [sys.executable, __file__, '--role', kind]
+    return NodeProcess(domain_id, params=None if kind == 'echo' else params, remaps=REMAPS,
+                       command=command)
 
 
 class Planner:
@@ -210,7 +208,8 @@ def main():
                         choices=('echo', 'naive', 'unfolded', 'node'))
     parser.add_argument('--soak-s', type=float, default=0.0,
                         help='also publish at 100 Hz (N_a 50) to the node for this long')
-    parser.add_argument('--domain-id', type=int, default=42)
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help='ROS domain (default: $ROS_DOMAIN_ID, else a random tool domain)')
     parser.add_argument('--precision', nargs='+', default=['fp32', 'bf16'],
                         choices=('fp32', 'bf16', 'auto'),
                         help='precisions of the naive and node cases, side by side')
@@ -219,9 +218,8 @@ def main():
     args, ros_args = parser.parse_known_args()
     if args.role:
         return run_role(args.role, ros_args)
-    env = {**os.environ, 'ROS_DOMAIN_ID': str(args.domain_id),
-           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
-    os.environ.update(env)
+    args.domain_id = pick_domain(args.domain_id)
+    os.environ.update(ros_env(args.domain_id))
     with tempfile.TemporaryDirectory() as tmp:
         ckpt = Path(tmp) / 'bench.safetensors'
         torch.manual_seed(0)
@@ -234,13 +232,13 @@ def main():
         cases = [(kind, precision) for kind in args.kinds
                  for precision in (['-'] if kind == 'echo' else args.precision)]
         for kind, precision in cases:
-            proc = start(kind, ckpt, env, args.threads, precision)
+            proc = start(kind, ckpt, args.domain_id, args.threads, precision)
             name = kind if kind == 'echo' else f'{kind} {precision}'
 
             planner = Planner(context)
             try:
                 if not planner.wait(planner.ready, 60):
-                    raise RuntimeError(f'{name} did not come up: {proc.stderr.read()}')
+                    raise RuntimeError(f'{name} did not come up: {proc.log_tail()}')
                 for n_agents in args.agents:
                     lat = planner.ping_pong(args.frames, n_agents, np.random.default_rng(0))
                     p50, p90, p99 = np.percentile(lat, [50, 90, 99])
@@ -253,8 +251,7 @@ def main():
                           f'10 s, {rss1:.1f} MB at the end')
             finally:
                 planner.node.destroy_node()
-                proc.send_signal(2)
-                proc.wait(timeout=20)
+                proc.stop(timeout_s=20)
         rclpy.try_shutdown(context=context)
 
 

@@ -8,7 +8,8 @@ riskmonitor:
     threads: 1                # torch CPU threads: 1 is fastest for N_a ~50, 2 for N_a ~300
     hysteresis: 0.1           # release under threshold - hysteresis
     engage_frames: 1          # consecutive frames over threshold before braking
-    min_hold_s: 1.0           # shortest brake (steady clock)
+    min_hold_s: 1.0           # shortest brake, seconds of frame stamps
+    sequence_gap_s: 1.0       # a longer stamp gap (or a stamp going back) restarts the brake policy
     timeout_s: 1.0            # no complete frame for this long = stale inputs (steady clock)
     on_stale: brake           # brake | hold | release
     on_invalid: brake         # brake | ignore

@@ -10,11 +10,10 @@ def keep_freed_memory() -> bool:
     """Keep freed memory in the process for reuse instead of returning it to the OS (glibc).
 
     By default glibc maps blocks of a few MB on their own and unmaps them when freed, and trims
-    the heap, so every batch's tensors page-fault their memory back in: about 10,000 page faults
-    a forward pass of 64 frames at N_a 50, a quarter of the model's CPU time (measured on 2
-    cores: 0.78 ms a frame before, 0.57 after, bf16, one thread). Afterwards blocks up to 32 MiB
-    (glibc's maximum) come from the heap, which is not trimmed: memory stays at its high-water
-    mark, the right trade for a batch job. Returns whether it took effect (False without
+    the heap, so every batch's tensors page-fault their memory back in, thousands of faults a
+    batch and a large share of the model's CPU time (docs/performance.md). Afterwards blocks up
+    to 32 MiB (glibc's maximum) come from the heap, which is not trimmed: memory stays at its
+    high-water mark, the right trade for a batch job. Returns whether it took effect (False without
     glibc).
     """
     try:

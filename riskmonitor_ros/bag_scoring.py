@@ -75,8 +75,8 @@ class _Batch:
 class _Padder:
     """Pad frames into a batch buffer as they are read, while their tokens are still in cache.
 
-    Copying each frame at once instead of stacking a batch of 64 frames read before (20 MB at
-    N_a 50, out of cache by then) saves about 50 us of CPU a frame. The buffer has the model's
+    Copying each frame at once instead of stacking a batch of frames read before (megabytes,
+    out of cache by then) saves a cache miss per token. The buffer has the model's
     dtype, so for bf16 the conversion happens in this one copy, on the reading thread, instead
     of in a second pass over the batch. Rows hold `capacity` agents, the most of any frame so
     far; a batch whose frames all have fewer is compacted at the end. Two buffers are used in
@@ -172,8 +172,8 @@ def batch_frames(path, frames, d, n_modes, batch_size, dtype=torch.float32):
 
 # The GIL hand-over interval while the reader thread runs beside the model. The reader is
 # Python (mcap records, CDR) most of the time; at Python's default of 5 ms the model thread
-# waits up to that long for the GIL between two torch ops. 1 ms gave 10 to 15 % more frames/s
-# (benchmarks/bench_score.py, lz4, bf16, idle machine); 0.2 ms was no better.
+# waits up to that long for the GIL between two torch ops. 1 ms is the shortest interval that
+# helped in benchmarks/bench_score.py (docs/performance.md); shorter was no better.
 SWITCH_INTERVAL_S = 0.001
 
 

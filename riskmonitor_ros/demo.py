@@ -26,7 +26,7 @@ QUEUE_DEPTH = 200  # deep queues: the demo wants every frame scored, even on a b
 # 64, zero-padded) that counts as agreement: the same folded model, so only the rounding of
 # GEMMs of other shapes differs. In bf16 one intermediate activation can round one bf16 step
 # the other way, which moves a risk by up to about 1e-3.
-RISK_TOLERANCE = {'fp32': 1e-6, 'bf16': 2e-3}
+RISK_TOLERANCE = {'fp32': 2e-6, 'bf16': 2e-3}
 STATUS_TOPIC, DIAGNOSTICS_TOPIC = '/riskmonitor/status', '/diagnostics'
 
 

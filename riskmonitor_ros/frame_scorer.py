@@ -1,10 +1,8 @@
 """Score one planner frame with a checkpoint's ensemble: all members in one batched pass.
 
 In bf16 the weights are cast once at load (inference.inference_model), not per call as autocast
-does: for a single frame autocast's weight casts cost more than its faster GEMMs save (N_a 50:
-2.0 ms a frame with bf16 weights, 2.7 fp32, 3.6 autocast; N_a 300: 3.7, 11.4 and 7.0 ms; one
-thread, AMX CPU).
-Risks move by about 1e-4 against fp32.
+does: for a single frame autocast's weight casts cost more than its faster GEMMs save
+(docs/performance.md has the figures).
 """
 from pathlib import Path
 
@@ -15,7 +13,7 @@ from riskmonitor_ros.checkpoint import load_checkpoint
 from riskmonitor_ros.inference import dtype_of, inference_model, PRECISIONS, resolve_precision
 from riskmonitor_ros.model import predict_risk
 
-WARM_AGENTS = 64  # agent counts warmed up at load: 0.4 s in bf16 on this machine
+WARM_AGENTS = 64  # agent counts warmed up at load, so that the first real frames are fast
 
 
 class RiskScorer:
@@ -34,7 +32,7 @@ class RiskScorer:
         self.model = inference_model(model, self.precision)
         self.path = Path(checkpoint_path)
         # torch initialises lazily, and in bf16 oneDNN builds its kernels for every new agent
-        # count (about 4 ms more at its first frame): one pass per count up to WARM_AGENTS now
+        # count (a few ms more at its first frame): one pass per count up to WARM_AGENTS now
         # keeps the first real frames fast. Larger counts pay that once, at their first frame.
         for n_agents in (*range(WARM_AGENTS + 1), 8):
             self.score(np.zeros(self.d, np.float32),

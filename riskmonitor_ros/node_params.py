@@ -59,7 +59,7 @@ def declare_parameters(node, load_scorer):
     declare('device', 'cpu', _text('torch device: cpu or cuda', True))
     declare('threads', 0, _int('torch CPU threads, 0 = torch default', 0, 64, True))
     declare('precision', 'auto', _text('bf16, fp32 or auto (bf16 where the CPU or GPU has native '
-                                       'bf16): bf16 is 3x faster at N_a 300, risks within 1e-3',
+                                       'bf16; there it is faster, risks within 2e-3 of fp32)',
                                        True))  # RiskScorer refuses other values
     scorer = load_scorer(p.checkpoint or str(DEFAULT_CHECKPOINT), p.device, p.threads,
                          p.precision)

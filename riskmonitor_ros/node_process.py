@@ -23,9 +23,12 @@ def ros_env(domain_id, base=None):
     return env
 
 
-def ros_args(params=None, remaps=None):
-    """Return `--ros-args` arguments that set parameters and remap names."""
-    args = ['--ros-args']
+def ros_args(params=None, remaps=None, extra_args=()):
+    """Return `--ros-args` arguments: extra_args (a --params-file, say), then remaps, parameters.
+
+    Parameters come last so that they override a parameters file.
+    """
+    args = ['--ros-args', *extra_args]
     for name, value in (remaps or {}).items():
         args += ['-r', f'{name}:={value}']
     for name, value in (params or {}).items():
@@ -46,7 +49,7 @@ class NodeProcess:
                  extra_args=()):
         """command: the argv before `--ros-args` (default: python -m riskmonitor_ros.node)."""
         argv = list(command or [sys.executable, '-m', NODE_MODULE])
-        argv += ros_args(params, remaps) + list(extra_args)
+        argv += ros_args(params, remaps, extra_args)
         self.log_path = log_path
         self._log = open(log_path, 'w+') if log_path else tempfile.TemporaryFile('w+')
         self.proc = subprocess.Popen(argv, env=ros_env(domain_id), stdout=self._log,

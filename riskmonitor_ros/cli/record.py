@@ -6,6 +6,7 @@ import time
 
 from riskmonitor_ros import bag, dataset
 from riskmonitor_ros.cli import args as argtypes
+from riskmonitor_ros.ros_context import ros_session
 
 HELP = 'Record token topics and riskmonitor outputs into a token bag (rosbag2 MCAP).'
 DEFAULT_TOPICS = (bag.PLAN_TOKEN_TOPIC, bag.MOTION_TOKENS_TOPIC, bag.COLLISION_LOSS_TOPIC,
@@ -46,11 +47,9 @@ def add_arguments(parser):
 
 def main(args):
     """Run the verb; return the exit code."""
-    import rclpy
     from rclpy.clock import Clock, ClockType
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
-    from rclpy.signals import SignalHandlerOptions
     from tqdm import tqdm
 
     from riskmonitor_ros.record import Recorder
@@ -64,26 +63,25 @@ def main(args):
                            chunk_size=args.chunk_size, compression=args.compression)
     stop = []
     # Our own handlers: SIGINT and SIGTERM end the recording and the bag is closed and indexed.
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.append(True))
-    node = Node('riskmonitor_record')
-    recorder = Recorder(node, writer, args.topics or DEFAULT_TOPICS, record_all=args.all)
-    node.create_timer(0.2, recorder.discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    start = time.monotonic()
-    try:
-        with tqdm(unit='msg', desc=f'record {args.out.name}', disable=args.quiet) as progress:
-            while not stop and (args.duration is None
-                                or time.monotonic() - start < args.duration):
-                executor.spin_once(timeout_sec=0.1)
-                progress.update(sum(recorder.counts.values()) - progress.n)
-    finally:
-        writer.close()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    with ros_session():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.append(True))
+        node = Node('riskmonitor_record')
+        recorder = Recorder(node, writer, args.topics or DEFAULT_TOPICS, record_all=args.all)
+        node.create_timer(0.2, recorder.discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        start = time.monotonic()
+        try:
+            with tqdm(unit='msg', desc=f'record {args.out.name}', disable=args.quiet) as progress:
+                while not stop and (args.duration is None
+                                    or time.monotonic() - start < args.duration):
+                    executor.spin_once(timeout_sec=0.1)
+                    progress.update(sum(recorder.counts.values()) - progress.n)
+        finally:
+            writer.close()
+            executor.shutdown()
+            node.destroy_node()
     for topic, count in sorted(recorder.counts.items()):
         print(f'{topic}: {count} messages')
     print(f'wrote {args.out} ({sum(recorder.counts.values())} messages)')

@@ -8,6 +8,7 @@ import yaml
 
 from riskmonitor_ros import bag
 from riskmonitor_ros.cli import args as argtypes
+from riskmonitor_ros.ros_context import ros_session
 
 HELP = 'Play recorded token bags onto ROS topics (serialized bytes, original timing).'
 
@@ -100,9 +101,7 @@ def _keys(player, stop):
 
 def main(args):
     """Run the verb; return the exit code."""
-    import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
     from rclpy.node import Node
     from tqdm import tqdm
 
@@ -118,33 +117,32 @@ def main(args):
     # Our own signal handling: Ctrl-C and SIGTERM stop playback between two messages. Both only
     # set the player's stop flag: a KeyboardInterrupt raised where Python ignores exceptions
     # (a generator being finalised as a loop starts over) would be lost, and --loop go on.
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = Node('riskmonitor_replay')
-    player = Player(node, settings)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: player.stop())
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
-    stop_keys = threading.Event()
-    if not args.no_keys and sys.stdin.isatty():
-        threading.Thread(target=_keys, args=(player, stop_keys), daemon=True).start()
-    total = None if args.loop else sum(
-        n for info in infos for t, n in info.message_counts.items() if player.wanted(t))
-    player.advertise(infos, args.delay, args.wait_for)
-    if args.start_paused:
-        print('paused: call ~/resume (or press space) to start', file=sys.stderr)
-    try:
-        with tqdm(total=total, unit='msg', desc='replay', disable=args.quiet) as progress:
-            report = player.play(args.bags, progress)
-        late = player.wait_for_delivery()
-    finally:
-        stop_keys.set()
-        executor.shutdown()
-        spinner.join(timeout=5)  # a spin thread alive at exit aborts the process in rclpy's C++
-        node.destroy_node()
-        rclpy.try_shutdown()
+    with ros_session():
+        node = Node('riskmonitor_replay')
+        player = Player(node, settings)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: player.stop())
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        stop_keys = threading.Event()
+        if not args.no_keys and sys.stdin.isatty():
+            threading.Thread(target=_keys, args=(player, stop_keys), daemon=True).start()
+        total = None if args.loop else sum(
+            n for info in infos for t, n in info.message_counts.items() if player.wanted(t))
+        player.advertise(infos, args.delay, args.wait_for)
+        if args.start_paused:
+            print('paused: call ~/resume (or press space) to start', file=sys.stderr)
+        try:
+            with tqdm(total=total, unit='msg', desc='replay', disable=args.quiet) as progress:
+                report = player.play(args.bags, progress)
+            late = player.wait_for_delivery()
+        finally:
+            stop_keys.set()
+            executor.shutdown()
+            spinner.join(timeout=5)  # a spin thread alive at exit aborts the process (rclpy)
+            node.destroy_node()
     published = sum(report.published.values())
     print(f'published {published} messages on {len(report.published)} topics'
           + (f' ({report.loops} loops)' if args.loop else ''))

@@ -5,6 +5,7 @@ import sys
 import time
 
 from riskmonitor_ros import watch_view
+from riskmonitor_ros.ros_context import ros_session
 from riskmonitor_ros.cli import args as argtypes
 
 HELP = ('Show a running riskmonitor node live: risk and its recent history, brake, rate, '
@@ -92,25 +93,24 @@ def _run(args, state, executor, stop):
 
 def main(args):
     """Run the verb; return the exit code."""
-    import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
     from riskmonitor_ros.watch_node import WatchNode
 
     stop = []  # non-empty once SIGINT or SIGTERM arrived; the loop then draws once and ends
     previous = {sig: signal.signal(sig, lambda *_: stop.append(True))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    state = watch_view.WatchState(args.node)
-    node = WatchNode(args.node, state)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
     try:
-        return _run(args, state, executor, stop)
+        with ros_session():
+            state = watch_view.WatchState(args.node)
+            node = WatchNode(args.node, state)
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            try:
+                return _run(args, state, executor, stop)
+            finally:
+                executor.shutdown()
+                node.destroy_node()
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)

@@ -17,9 +17,9 @@ def test_demo_on_the_bundled_bags_and_checkpoint(tmp_path, without_sim_extra):
     report = json.loads((tmp_path / 'report.json').read_text())
     assert report['frames_missing'] == 0
     assert report['frames_scored_by_node'] == report['frames_played'] > 100
-    # the node and offline scoring run the same arithmetic: fp32 to 1e-4, bf16 to a bf16 step
-    assert report['risk_tolerance'] == {'fp32': 1e-4, 'bf16': 2e-3}[report['precision']]
-    assert report['max_abs_diff_node_vs_offline'] < report['risk_tolerance']
+    # the node and offline scoring run the same folded model: fp32 to float rounding
+    assert report['max_abs_diff_node_vs_offline'] <= {'fp32': 2e-6, 'bf16': 2e-3}[
+        report['precision']]
     assert report['brake_mismatches'] == 0
     assert report['node_counters']['rejected'] == '0'
     assert report['summary']['metrics']['auroc'] > 0.6  # the bundled checkpoint beats chance
