@@ -13,10 +13,13 @@ from safetensors import safe_open, SafetensorError
 from safetensors.torch import save_file
 import torch
 
+from riskmonitor_ros.calibration import Calibration
 from riskmonitor_ros.model import build_model, ModelConfig
+from riskmonitor_ros.shift import ShiftModel
 
 FORMAT = 'riskmonitor_ros.checkpoint'
 FORMAT_VERSION = '1'
+SHIFT_PREFIX = 'shift.'  # tensors of the shift score, beside the weights
 
 
 class CheckpointError(Exception):
@@ -28,8 +31,15 @@ class CheckpointInfo:
     """Everything a checkpoint records besides its weights."""
 
     config: ModelConfig
-    threshold: float  # default brake threshold on the ensemble risk
+    threshold: float  # default brake threshold on the ensemble risk (the max_f1 mode's)
     info: dict = field(default_factory=dict)  # training data, validation metrics, settings
+    shift: ShiftModel | None = None  # the shift score's statistics (load_checkpoint sets it)
+
+    @property
+    def calibration(self):
+        """Return the Calibration fitted on validation, or None (checkpoints before it)."""
+        data = self.info.get('calibration')
+        return None if data is None else Calibration.from_dict(data)
 
 
 def weights_digest(state_dict):
@@ -46,11 +56,12 @@ WEIGHTS_DTYPES = {'float32': torch.float32, 'float16': torch.float16,
                   'bfloat16': torch.bfloat16}
 
 
-def save_checkpoint(path, model, threshold, info=None, weights_dtype='float32'):
+def save_checkpoint(path, model, threshold, info=None, weights_dtype='float32', shift=None):
     """Write the model's weights and record to `path` (a .safetensors file).
 
     weights_dtype 'float16' or 'bfloat16' stores floating-point weights at half size; the
-    loader upcasts them to float32 and checks the SHA-256 of what is stored.
+    loader upcasts them to float32 and checks the SHA-256 of what is stored. `shift` (a
+    ShiftModel) is stored beside the weights, in float32, its threshold in the record.
     """
     if not 0.0 <= threshold <= 1.0:
         raise ValueError(f'threshold must be in [0, 1], got {threshold}')
@@ -59,7 +70,10 @@ def save_checkpoint(path, model, threshold, info=None, weights_dtype='float32'):
                          f'{weights_dtype!r}')
     dtype = WEIGHTS_DTYPES[weights_dtype]
     state = {k: (v.to(dtype) if v.is_floating_point() else v).detach().cpu().contiguous()
-             for k, v in model.state_dict().items()}
+             for k, v in model.state_dict().items()}  # the weights; shift stays float64
+    if shift is not None:
+        state.update(shift.tensors())
+        info = {**(info or {}), 'shift_threshold': shift.threshold}
     metadata = {
         'format': FORMAT,
         'format_version': FORMAT_VERSION,
@@ -80,6 +94,12 @@ def read_checkpoint_info(path):
 def load_checkpoint(path, device='cpu'):
     """Return (model in eval mode, CheckpointInfo); raise CheckpointError on any mismatch."""
     record, state = _read(path, load_weights=True)
+    shift = {k: state.pop(k) for k in [k for k in state if k.startswith(SHIFT_PREFIX)]}
+    if shift:
+        try:
+            record.shift = ShiftModel.from_tensors(shift, record.info['shift_threshold'])
+        except (KeyError, TypeError, ValueError, IndexError) as err:
+            raise CheckpointError(f'{path}: invalid shift statistics ({err})') from None
     model = build_model(record.config)
     expected = model.state_dict()
     problems = [f'missing tensor {k}' for k in expected if k not in state]
@@ -93,6 +113,7 @@ def load_checkpoint(path, device='cpu'):
     # Half-precision weights are upcast to the model's float32.
     model.load_state_dict({k: v.float() if v.is_floating_point() else v
                            for k, v in state.items()})
+    model.calibration = record.calibration  # predict_risk returns calibrated risks
     return model.to(device).eval(), record
 
 
@@ -116,6 +137,7 @@ def _read(path, load_weights):
         config = ModelConfig.from_dict(json.loads(meta['config']))
         threshold = float(meta['threshold'])
         info = json.loads(meta.get('info', '{}'))
+        CheckpointInfo(config, threshold, info).calibration  # a malformed one fails here
     except (KeyError, ValueError, TypeError) as err:
         raise CheckpointError(f'{path}: invalid checkpoint record ({err})') from None
     if not 0.0 <= threshold <= 1.0:

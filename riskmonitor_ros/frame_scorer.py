@@ -38,6 +38,15 @@ class RiskScorer:
             self.score(np.zeros(self.d, np.float32),
                        np.zeros((n_agents, self.n_modes, self.d), np.float32))
 
+    def shift_score(self, plan_token, motion_tokens):
+        """Return the frame's shift score (shift.py), or None for a checkpoint without one."""
+        shift = self.record.shift
+        return None if shift is None else shift.score_frame(plan_token, motion_tokens)
+
+    def is_shifted(self, score):
+        """Return whether a shift score is over the checkpoint's warning level."""
+        return score is not None and score > self.record.shift.threshold
+
     @property
     def d(self):
         """Return the token width the checkpoint was trained on."""

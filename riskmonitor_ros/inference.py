@@ -56,7 +56,9 @@ def inference_model(model, precision):
         raise ValueError(f"precision must be 'bf16' or 'fp32', got {precision!r}")
     model = copy.deepcopy(model).eval()
     if isinstance(model, RiskMonitor):
+        calibration = getattr(model, 'calibration', None)
         model = FoldedRiskMonitor(model)
+        model.calibration = calibration  # predict_risk applies it, in fp32
     return model.to(PRECISION_DTYPES[precision]).eval()
 
 

@@ -116,6 +116,7 @@ def classification_report(labels, scores):
         'positives': int(labels.sum()),
         'positive_rate': float(labels.mean()),
         'ece': expected_calibration_error(labels, scores),
+        'ece15': expected_calibration_error(labels, scores, n_bins=15),
     }
     if 0 < labels.sum() < labels.size:
         report['auroc'] = auroc(labels, scores)

@@ -223,7 +223,10 @@ def broadcast_members(n_members, plan_token, motion_tokens, agent_mask):
 
 @torch.no_grad()
 def predict_risk(model, plan_token, motion_tokens, agent_mask):
-    """Return (ensemble risk (B,), member risks (E, B)) for shared inputs, in eval mode."""
+    """Return (ensemble risk (B,), member risks (E, B)) for shared inputs, in eval mode.
+
+    A model with a `calibration` (calibration.Calibration) returns calibrated risks.
+    """
     was_training = model.training
     model.eval()
     try:
@@ -231,5 +234,8 @@ def predict_risk(model, plan_token, motion_tokens, agent_mask):
                                           agent_mask))
     finally:
         model.train(was_training)
+    calibration = getattr(model, 'calibration', None)  # checkpoint.load_checkpoint sets it
+    if calibration is not None:
+        return calibration.apply(logits)
     member_risk = torch.sigmoid(logits.float())  # the members' mean in fp32 at any precision
     return member_risk.mean(dim=0), member_risk

@@ -17,11 +17,16 @@ class MonitorState:
         self.expired = PairingCounters()  # the pairer's counters, refreshed by the node
         self.stale = False
         self.last_rejected_s = None
+        self.shifted = 0  # frames whose shift score was over the checkpoint's warning level
+        self.last_shifted_s = None
         self._last_scored_s = now_s  # staleness is measured from start until a first frame
         self._latency_ms = deque(maxlen=latency_window)
 
-    def on_scored(self, now_s, latency_ms):
-        """Record a scored frame."""
+    def on_scored(self, now_s, latency_ms, shifted=False):
+        """Record a scored frame; `shifted`: its tokens are unlike the training frames."""
+        if shifted:
+            self.shifted += 1
+            self.last_shifted_s = now_s
         self.frames += 1
         self._last_scored_s = now_s
         self._latency_ms.append(latency_ms)
@@ -50,6 +55,10 @@ class MonitorState:
     def invalid_recently(self, now_s, window_s):
         """Return whether a message was refused within the last window_s."""
         return self.last_rejected_s is not None and now_s - self.last_rejected_s <= window_s
+
+    def shifted_recently(self, now_s, window_s):
+        """Return whether a shifted frame was scored within the last window_s."""
+        return self.last_shifted_s is not None and now_s - self.last_shifted_s <= window_s
 
     def latency_percentiles(self):
         """Return (p50, p99) of the recent processing latencies in ms, NaN before any frame."""

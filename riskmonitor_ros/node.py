@@ -58,7 +58,8 @@ class RiskMonitorNode(Node):
             f'{self.scorer.path.name}: {self.scorer.record.config.model} x'
             f'{self.scorer.n_members}, d {self.scorer.d}, N_m {self.scorer.n_modes}, '
             f'{self.scorer.precision}, '
-            f'threshold {params.threshold:.3f}')
+            f'{"calibrated" if self.scorer.record.calibration else "uncalibrated"}, '
+            f'threshold {params.threshold:.3f} ({params.threshold_mode})')
 
     def _load_scorer(self, path, device, threads, precision):
         self.scorer = RiskScorer(path, device, threads, precision)
@@ -94,12 +95,14 @@ class RiskMonitorNode(Node):
         brake = self.policy.update(risk, stamp_ns * 1e-9)  # frame stamps, as offline scoring
         latency_ms = (now - received_s) * 1e3
         age_ms = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-6
-        self.state.on_scored(now, latency_ms)
         self.brake_pub.publish(Bool(data=brake))  # first: what a vehicle acts on
         self.risk_pub.publish(Float32(data=risk))
+        shift = self.scorer.shift_score(plan, motion)
+        shifted = self.scorer.is_shifted(shift)
+        self.state.on_scored(now, latency_ms, shifted)
         self.status_pub.publish(status_msgs.frame_status(
             self.get_name(), stamp_ns, risk, members, brake, self.policy.settings.threshold,
-            latency_ms, age_ms))
+            latency_ms, age_ms, shift, shifted))
 
     def _on_rejected(self, err, now):
         self.state.on_rejected(err.reason, now)

@@ -1,6 +1,7 @@
 """The node's ROS parameters: declared once, with descriptions and ranges, in one place."""
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
+from riskmonitor_ros import thresholds
 from riskmonitor_ros.brake import BrakeSettings
 from riskmonitor_ros.resources import DEFAULT_CHECKPOINT
 
@@ -63,9 +64,20 @@ def declare_parameters(node, load_scorer):
                                        True))  # RiskScorer refuses other values
     scorer = load_scorer(p.checkpoint or str(DEFAULT_CHECKPOINT), p.device, p.threads,
                          p.precision)
-    declare('threshold', float(scorer.record.threshold),
-            _float('brake when the ensemble risk is at or over this (default: the '
-                   "checkpoint's validation threshold)", 0.0, 1.0))
+    declare('threshold_mode', 'max_f1', _text(
+        "how the default threshold comes from the checkpoint's validation frames: max_f1, "
+        'false_alarm (at most false_alarm_budget of safe frames alarmed) or miss (conformal: '
+        'at most miss_budget of collision frames missed)', True))
+    declare('false_alarm_budget', thresholds.DEFAULT_FALSE_ALARM_BUDGET,
+            _float('false_alarm mode: largest share of safe validation frames over the threshold',
+                   0.0, 0.999, True))
+    declare('miss_budget', thresholds.DEFAULT_MISS_BUDGET,
+            _float('miss mode: the bound on the expected share of collision frames missed',
+                   0.001, 0.999, True))
+    declare('threshold', thresholds.checkpoint_threshold(
+                scorer.record, p.threshold_mode, p.false_alarm_budget, p.miss_budget),
+            _float('brake when the calibrated risk is at or over this (default: from '
+                   'threshold_mode)', 0.0, 1.0))
     # The brake defaults are BrakeSettings', which riskmonitor score uses too.
     declare('hysteresis', BrakeSettings.hysteresis,
             _float('release under threshold - hysteresis', 0.0, 1.0))

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from riskmonitor_ros import checkpoint, dataset, metrics, training
+from riskmonitor_ros import (calibration, checkpoint, dataset, metrics, shift, thresholds,
+                             training)
 from riskmonitor_ros.model import INPUTS, ModelConfig
 
 
@@ -45,6 +46,8 @@ class Fitted:
     validation: dict  # metrics.classification_report of the validation frames ({} if none)
     log: dict  # training.train_ensemble's log
     selection: dict = field(default_factory=dict)  # ensemble size -> validation AP ('auto')
+    thresholds: dict = field(default_factory=dict)  # thresholds.record_risks of validation
+    shift: object = None  # shift.ShiftModel of the training frames
 
 
 def split(data, recipe):
@@ -86,12 +89,32 @@ def fit(train_data, train_idx, val_data, val_idx, recipe, device='cpu', progress
         n_members = max(selection, key=selection.get)
     else:
         n_members = int(recipe.ensemble)
-    model, train_log, labels, risks, report = _train_and_validate(
+    model, train_log, labels, _, raw_report = _train_and_validate(
         train_data, train_idx, val_data, val_idx, recipe.config(train_data, n_members), recipe,
         device, progress)
-    return Fitted(model, training.choose_threshold(labels, risks),
+    model.calibration = fit_calibration(model, train_log, n_pos, train_idx.size - n_pos,
+                                        val_data, val_idx, recipe.settings.seed, device)
+    risks, _ = training.score_dataset(model, val_data, val_idx, device=device)
+    report = metrics.classification_report(labels, risks) if val_idx.size else {}
+    if raw_report:
+        report['uncalibrated'] = {k: raw_report[k] for k in ('ece', 'ece15') if k in raw_report}
+    record = thresholds.record_risks(labels, risks)
+    shift_model = shift.fit_shift(shift.frame_features(train_data, train_idx),
+                                  shift.frame_features(val_data, val_idx))
+    return Fitted(model, record['max_f1'],
                   'max F1 on validation' if val_has_both else 'default 0.5', report, train_log,
-                  selection)
+                  selection, record, shift_model)
+
+
+def fit_calibration(model, train_log, n_pos, n_neg, val_data, val_idx, seed=0, device='cpu'):
+    """Return the Calibration of a trained ensemble: prior shift, then a map fitted on val."""
+    shift = calibration.prior_shift(n_pos, n_neg, train_log['subset_sizes'],
+                                    train_log['focal_alpha'])
+    if not val_idx.size:
+        return calibration.Calibration(shift)
+    _, members = training.score_dataset(model, val_data, val_idx, device=device)
+    return calibration.fit_calibration(members, val_data.labels[val_idx], shift,
+                                       val_data.sequence[val_idx], seed)
 
 
 def record(fitted, data, train_idx, val_idx, recipe, extra=None):
@@ -103,6 +126,8 @@ def record(fitted, data, train_idx, val_idx, recipe, extra=None):
                  'val_frames': int(np.asarray(val_idx).size)},
         'validation': fitted.validation,
         'threshold_rule': fitted.threshold_rule,
+        'calibration': fitted.model.calibration.to_dict(),
+        'thresholds': fitted.thresholds,
         'settings': recipe.settings.to_dict(),
         'training': fitted.log,
         'ensemble_selection_val_ap': {str(k): v for k, v in fitted.selection.items()},
@@ -119,7 +144,8 @@ def train_checkpoint(data, out, recipe, weights_dtype='float32', device='cpu', p
         f'{val_idx.size} ({int(data.labels[val_idx].sum())} collision)')
     fitted = fit(data, train_idx, data, val_idx, recipe, device, progress, log)
     checkpoint.save_checkpoint(out, fitted.model, fitted.threshold,
-                               record(fitted, data, train_idx, val_idx, recipe), weights_dtype)
+                               record(fitted, data, train_idx, val_idx, recipe), weights_dtype,
+                               fitted.shift)
     return fitted, (train_idx, val_idx)
 
 

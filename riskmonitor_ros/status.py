@@ -16,12 +16,15 @@ def _status(name, level, message, values):
                             values=[KeyValue(key=k, value=str(v)) for k, v in values])
 
 
-def frame_status(node_name, stamp_ns, risk, members, brake, threshold, latency_ms, age_ms):
+def frame_status(node_name, stamp_ns, risk, members, brake, threshold, latency_ms, age_ms,
+                 shift_score=None, shifted=False):
     """Return the ~/status message of one scored frame (stamped with the frame's stamp)."""
     values = [('risk', f'{risk:.6f}')]
     values += [(f'member_{i}_risk', f'{r:.6f}') for i, r in enumerate(members)]
     values += [('brake', str(bool(brake)).lower()), ('threshold', f'{threshold:.6f}'),
                ('latency_ms', f'{latency_ms:.3f}'), ('input_age_ms', f'{age_ms:.3f}')]
+    if shift_score is not None:
+        values += [('shift_score', f'{shift_score:.4f}'), ('shifted', str(bool(shifted)).lower())]
     level = DiagnosticStatus.WARN if brake else DiagnosticStatus.OK
     return _array(stamp_ns, _status(f'{node_name}: frame', level,
                                     'brake' if brake else 'clear', values))
@@ -43,6 +46,8 @@ def aggregate_status(node_name, stamp_ns, state, timeout_s, now_s, invalid_windo
         level, message = DiagnosticStatus.STALE, f'no complete frame for over {timeout_s} s'
     elif state.invalid_recently(now_s, invalid_window_s):
         level, message = DiagnosticStatus.ERROR, 'invalid input messages'
+    elif state.shifted_recently(now_s, invalid_window_s):
+        level, message = DiagnosticStatus.WARN, 'input shift: tokens unlike the training frames'
     else:
         level, message = DiagnosticStatus.OK, 'ok'
     p50, p99 = state.latency_percentiles()
@@ -50,7 +55,7 @@ def aggregate_status(node_name, stamp_ns, state, timeout_s, now_s, invalid_windo
     values = [('frames', state.frames), ('unmatched', counters.expired),
               ('duplicates', counters.duplicates), ('late', counters.late),
               ('resets', counters.resets),
-              ('rejected', sum(state.rejected.values()))]
+              ('rejected', sum(state.rejected.values())), ('shifted', state.shifted)]
     values += [(f'rejected_{reason}', state.rejected[reason]) for reason in tokens.REASONS]
     values += [('latency_p50_ms', f'{p50:.3f}'), ('latency_p99_ms', f'{p99:.3f}'),
                ('enabled', str(state.enabled).lower())]

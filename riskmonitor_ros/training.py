@@ -12,7 +12,6 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from riskmonitor_ros import metrics
 from riskmonitor_ros.imbalance import (draw_mixup, focal_loss, member_subsets, mix,
                                        subset_focal_alpha)
 from riskmonitor_ros.inference import inference_model, PRECISIONS, resolve_precision
@@ -139,11 +138,3 @@ def score_folded(model, dataset, index=None, batch_size=256, device='cpu', progr
     if not risks:
         return np.zeros(0, np.float32), np.zeros((model.cfg.n_members, 0), np.float32)
     return np.concatenate(risks), np.concatenate(members, axis=1)
-
-
-def choose_threshold(labels, risks):
-    """Return the F1-optimal threshold on validation risks, or 0.5 without both classes."""
-    labels = np.asarray(labels, dtype=bool)
-    if labels.size == 0 or labels.all() or not labels.any():
-        return 0.5
-    return metrics.f1_threshold(labels, risks)

@@ -22,7 +22,7 @@ import time
 import numpy as np
 import torch
 
-from riskmonitor_ros import checkpoint, dataset, metrics, recipe, training
+from riskmonitor_ros import checkpoint, dataset, metrics, recipe, thresholds, training
 from riskmonitor_ros.inference import inference_model
 from riskmonitor_ros.model import ModelConfig
 from riskmonitor_bench import resources
@@ -193,7 +193,7 @@ class EnsembleMethod:
 
     def fit(self, val):
         """Choose the brake threshold: max F1 on the validation frames."""
-        self.threshold = training.choose_threshold(val.labels, self.score(val))
+        self.threshold = thresholds.max_f1_threshold(val.labels, self.score(val))
 
     def score(self, frames_):
         """Return the ensemble risk of every frame."""

@@ -21,6 +21,7 @@ from riskmonitor_ros.cli import train as train_verb
 from riskmonitor_ros.cli import watch as watch_verb
 from riskmonitor_ros.extras import MissingExtraError
 from riskmonitor_ros.recipe import RecipeError
+from riskmonitor_ros.thresholds import ThresholdError
 from riskmonitor_ros.tokens import TokenContractError
 
 VERBS = {
@@ -36,7 +37,7 @@ VERB_GROUP = 'riskmonitor.verbs'
 
 # Errors of the user's input: one clear line and a non-zero exit, no traceback.
 USER_ERRORS = (BagError, CheckpointError, TokenContractError, FileExistsError,
-               FileNotFoundError, MissingExtraError, RecipeError)
+               FileNotFoundError, MissingExtraError, RecipeError, ThresholdError)
 
 
 def all_verbs():

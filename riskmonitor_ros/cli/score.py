@@ -9,7 +9,7 @@ import time
 import torch
 from tqdm import tqdm
 
-from riskmonitor_ros import bag, bag_scoring, checkpoint, inference, scoring_workers
+from riskmonitor_ros import bag, bag_scoring, checkpoint, inference, scoring_workers, thresholds
 from riskmonitor_ros.score_report import bag_names, format_table, write_plots
 from riskmonitor_ros.brake import BrakeSettings, with_threshold
 from riskmonitor_ros.cli import args as argtypes
@@ -31,7 +31,16 @@ def add_arguments(parser):
     brake = parser.add_argument_group(
         'brake policy', 'the node\'s policy and defaults; it restarts at every sequence')
     brake.add_argument('--threshold', type=argtypes.probability, default=None,
-                       help="brake at risk >= this (default: the checkpoint's threshold)")
+                       help='brake at risk >= this (default: from --threshold-mode)')
+    brake.add_argument('--threshold-mode', choices=thresholds.MODES, default='max_f1',
+                       help="the default threshold from the checkpoint's validation frames, as "
+                            "the node's threshold_mode")
+    brake.add_argument('--false-alarm-budget', type=argtypes.fraction,
+                       default=thresholds.DEFAULT_FALSE_ALARM_BUDGET,
+                       help='false_alarm mode: largest share of safe frames over the threshold')
+    brake.add_argument('--miss-budget', type=argtypes.open_unit_interval,
+                       default=thresholds.DEFAULT_MISS_BUDGET,
+                       help='miss mode: bound on the expected share of collision frames missed')
     brake.add_argument('--hysteresis', type=argtypes.non_negative_float,
                        default=BrakeSettings.hysteresis,
                        help='release under threshold - hysteresis')
@@ -69,7 +78,9 @@ def main(args):
     """Run the verb; return the exit code."""
     model, record = checkpoint.load_checkpoint(args.checkpoint, args.device)
     try:
-        settings = with_threshold(record.threshold, args.threshold, BrakeSettings(
+        mode_threshold = thresholds.checkpoint_threshold(
+            record, args.threshold_mode, args.false_alarm_budget, args.miss_budget)
+        settings = with_threshold(mode_threshold, args.threshold, BrakeSettings(
             hysteresis=args.hysteresis, engage_frames=args.engage_frames,
             min_hold_s=args.min_hold_s, sequence_gap_s=args.sequence_gap_s))
     except ValueError as err:
@@ -97,8 +108,9 @@ def main(args):
     summary = bag_scoring.summarize(results)
     summary.update(
         checkpoint=str(args.checkpoint), model=model.cfg.model, members=model.cfg.n_members,
-        brake={**asdict(settings), 'threshold_from': 'checkpoint' if args.threshold is None
-               else '--threshold'},
+        brake={**asdict(settings), 'threshold_from': args.threshold_mode
+               if args.threshold is None else '--threshold'},
+        calibrated=record.calibration is not None,
         precision=precision, seconds=elapsed_s)
     if args.bag_out:
         custom = {'riskmonitor.checkpoint': Path(args.checkpoint).name,
