@@ -149,7 +149,7 @@ def roc_curve(curves, threshold, path):
     return _save(fig, path)
 
 
-def reliability_diagram(labels, risks, path, n_bins=10):
+def reliability_diagram(labels, risks, path, n_bins=10, title='Reliability'):
     """Plot the observed collision rate per risk bin against the diagonal, and bin counts."""
     mean_risk, rate, count = metrics.reliability_bins(labels, risks, n_bins)
     ece = metrics.expected_calibration_error(labels, risks, n_bins)
@@ -164,7 +164,7 @@ def reliability_diagram(labels, risks, path, n_bins=10):
     top.plot([0, 1], [0, 1], color='#999999', linestyle=':', linewidth=1,
              label='perfect calibration')
     top.set(xlim=(0, 1), ylim=(0, 1.02), ylabel='share of collision frames',
-            title=f'Reliability (ECE {100 * ece:.1f} %, {n_bins} bins)')
+            title=f'{title} (ECE {100 * ece:.1f} %, {n_bins} bins)')
     top.grid(color='#eeeeee')
     top.legend(loc='upper left', fontsize=8)
     bottom.bar(centres, count, width=0.9 / n_bins, color='#888888')

@@ -26,7 +26,8 @@ from riskmonitor_ros import checkpoint, dataset, metrics, recipe, thresholds, tr
 from riskmonitor_ros.inference import inference_model
 from riskmonitor_ros.model import ModelConfig
 from riskmonitor_bench import resources
-from riskmonitor_bench.evaluation import baselines, closed_loop, frames, report, ros_loop
+from riskmonitor_bench.evaluation import (actionable, baselines, closed_loop, frames, report,
+                                          ros_loop)
 from riskmonitor_bench.evaluation.balance import balance_runs
 from riskmonitor_bench.evaluation.bootstrap import bootstrap
 from riskmonitor_bench.evaluation.timing import median_ms
@@ -186,10 +187,11 @@ class EnsembleMethod:
 
     is_probability = True
 
-    def __init__(self, name, model, threshold=0.5):
+    def __init__(self, name, model, threshold=0.5, fitted=None):
         self.name, self.model, self.threshold = name, model, threshold
+        self.fitted = fitted  # the recipe's Fitted: calibration, thresholds, shift statistics
         # Folded once, as the node does at start-up: method_costs times scoring, not folding.
-        self._scoring_model = inference_model(model, 'fp32')
+        self.scoring_model = inference_model(model, 'fp32')
 
     def fit(self, val):
         """Choose the brake threshold: max F1 on the validation frames."""
@@ -199,7 +201,7 @@ class EnsembleMethod:
         """Return the ensemble risk of every frame."""
         if frames_.tokens is None:
             raise ValueError(f'{self.name} reads tokens: load the frames with their tokens')
-        return training.score_folded(self._scoring_model, frames_.tokens)[0].astype(np.float64)
+        return training.score_folded(self.scoring_model, frames_.tokens)[0].astype(np.float64)
 
 
 def train_method(name, train_set, val_set, settings, cfg_overrides=None, train_overrides=None):
@@ -213,7 +215,7 @@ def train_method(name, train_set, val_set, settings, cfg_overrides=None, train_o
     recipe_ = recipe.Recipe(ensemble=settings.members, settings=train, **(cfg_overrides or {}))
     fitted = recipe.fit(train_set.tokens, np.arange(len(train_set.tokens)), val_set.tokens,
                         np.arange(len(val_set.tokens)), recipe_, progress=False)
-    return (EnsembleMethod(name, fitted.model, fitted.threshold),
+    return (EnsembleMethod(name, fitted.model, fitted.threshold, fitted),
             {'config': fitted.model.cfg.to_dict(), 'settings': train.to_dict(),
              'focal_alpha': fitted.log['focal_alpha'],
              'final_loss': fitted.log['epochs'][-1]['loss']})
@@ -314,17 +316,46 @@ def ablations(bench, train_set, val_set, test_sets, reference):
     return out
 
 
-# ----------------------------------------------------------------------------- 4. closed loop
+# ----------------------------------------------------------------------------- 4. actionable
 
-def closed_loop_stage(bench, checkpoint_path, threshold):
-    """Run the four policies in-process, then one full set through ROS; compare them."""
+def actionable_stage(bench, methods, scores, train_set, val_set, test_sets):
+    """Calibration before and after, the threshold modes, the shift study (actionable.py)."""
+    learned = {name: methods[name] for name in ('RiskMonitor', 'LP-FCN')}
+    monitor = methods['RiskMonitor']
+    bench.log('calibration, threshold modes')
+    result = {
+        'calibration': actionable.calibration_table(learned, test_sets, bench.out / 'plots'),
+        'calibration_maps': {name: m.model.calibration.to_dict() for name, m in learned.items()},
+        'threshold_modes': actionable.threshold_modes(
+            monitor.fitted.thresholds, {name: scores[name, 'RiskMonitor'] for name in test_sets},
+            test_sets),
+    }
+    bench.log(f'shift: RiskMonitor trained without {actionable.HELD_OUT_KIND} scenes')
+    result['shift'] = actionable.shift_study(train_method, train_set, val_set, test_sets,
+                                             monitor, bench.settings)
+    return result
+
+
+# ----------------------------------------------------------------------------- 5. closed loop
+
+def closed_loop_stage(bench, checkpoint_path, threshold, mode_thresholds=None):
+    """Run the four policies in-process, then one full set through ROS; compare them.
+
+    mode_thresholds: {threshold mode: threshold} of extra RiskMonitor rows, one per mode
+    (policy 'riskmonitor[<mode>]'), on the same runs.
+    """
     s = bench.settings
-    records = closed_loop.run_closed_loop(
-        'test', 'critical', s.critical_runs_per_scene, closed_loop_policies(), checkpoint_path,
-        threshold, resources.PLANNER_PATH, s.seed, s.workers, bench.progress)
-    records += closed_loop.run_closed_loop(
-        'test', 'nominal', s.nominal_runs_per_scene, closed_loop_policies(), checkpoint_path,
-        threshold, resources.PLANNER_PATH, s.seed, s.workers, bench.progress)
+    records = []
+    for set_name, runs in (('critical', s.critical_runs_per_scene),
+                           ('nominal', s.nominal_runs_per_scene)):
+        records += closed_loop.run_closed_loop(
+            'test', set_name, runs, closed_loop_policies(), checkpoint_path, threshold,
+            resources.PLANNER_PATH, s.seed, s.workers, bench.progress)
+        for mode, mode_threshold in (mode_thresholds or {}).items():
+            extra = closed_loop.run_closed_loop(
+                'test', set_name, runs, ('riskmonitor',), checkpoint_path, mode_threshold,
+                resources.PLANNER_PATH, s.seed, s.workers, bench.progress)
+            records += [{**r, 'policy': f'riskmonitor[{mode}]'} for r in extra]
     summary = closed_loop.summarize_closed_loop(records)
     bench.log('closed loop through ROS: riskmonitor_node in its own process')
     ros_records = ros_loop.run_ros_closed_loop(
@@ -395,11 +426,20 @@ def run(out_dir, settings, progress=True, reuse_data=False, quick=False, domain_
             ckpt = bench.out / 'checkpoints' / 'riskmonitor.safetensors'
             checkpoint.save_checkpoint(ckpt, monitor.model, monitor.threshold,
                                        {'bench': 'paper', 'settings': asdict(settings),
-                                        **extras['training']['RiskMonitor']})
+                                        **extras['training']['RiskMonitor'],
+                                        'calibration': monitor.model.calibration.to_dict(),
+                                        'thresholds': monitor.fitted.thresholds},
+                                       shift=monitor.fitted.shift)
+        with _stage(bench, 'actionable'):
+            actionable_results = actionable_stage(bench, methods, scores, train_set, val_set,
+                                                  test_sets)
         with _stage(bench, 'ablations'):
             ablation_results = ablations(bench, train_set, val_set, test_sets, monitor)
         with _stage(bench, 'closed_loop'):
-            closed, _ = closed_loop_stage(bench, ckpt, monitor.threshold)
+            mode_thresholds = {m: r['threshold'] for m, r in
+                               actionable_results['threshold_modes'].items()
+                               if m != 'max_f1' and 'threshold' in r}
+            closed, _ = closed_loop_stage(bench, ckpt, monitor.threshold, mode_thresholds)
     finally:
         torch.set_num_threads(threads)
     results = {
@@ -412,6 +452,7 @@ def run(out_dir, settings, progress=True, reuse_data=False, quick=False, domain_
         'speed_loss': closed.get('speed_loss'),
         'ros_vs_inprocess': closed['ros_vs_inprocess'],
         'ablations': ablation_results,
+        'actionable': actionable_results,
         'open_loop_extras': extras,
         'data': data_figures,
         'settings': asdict(settings),

@@ -122,6 +122,7 @@ def markdown(results):
     parts += ['', '## Ablations (RiskMonitor, one factor at a time)']
     for factor, rows in results['ablations'].items():
         parts += ['', ablation_table(factor, rows)]
+    parts += actionable_sections(results.get('actionable'))
     parts += ['', '## Closed loop: critical test scenes', '',
               closed_loop_table(results['closed_loop']), '',
               '## Closed loop: nominal test scenes', '',
@@ -195,6 +196,52 @@ def ablation_plot(ablations, path):
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+
+
+def actionable_sections(actionable):
+    """Return the report lines of calibration, threshold modes and the shift study."""
+    if not actionable:
+        return []
+    parts = ['', '## Calibration (ECE in %, before -> after; AUROC before -> after)', '',
+             '| set | method | map | ECE 10 bins | ECE 15 bins | AUROC |',
+             '|---|---|---|---|---|---|']
+    for set_name, rows in actionable['calibration'].items():
+        for method, r in rows.items():
+            auroc = (f'{_pct(r["auroc_before"])} -> {_pct(r["auroc_after"])}'
+                     if 'auroc_before' in r else '–')
+            parts.append(f'| {set_name} | {method} | {r["map"]} | {_pct(r["ece10_before"])} -> '
+                         f'{_pct(r["ece10_after"])} | {_pct(r["ece15_before"])} -> '
+                         f'{_pct(r["ece15_after"])} | {auroc} |')
+    parts += ['', '## Threshold modes (RiskMonitor, test frames one by one, %)', '',
+              '| mode | budget | threshold | nominal: alarms on safe frames | nominal: missed '
+              'collision frames | critical: alarms on safe frames | critical: missed collision '
+              'frames |', '|---|---|---|---|---|---|---|']
+    for mode, r in actionable['threshold_modes'].items():
+        budget = r.get('false_alarm_budget', r.get('miss_budget'))
+        budget = '–' if budget is None else _pct(budget)
+        if 'refused' in r:
+            parts.append(f'| {mode} | {budget} | refused: {r["refused"]} | | | | |')
+            continue
+        parts.append(f'| {mode} | {budget} | {r["threshold"]:.3f} | '
+                     f'{_pct(r.get("nominal_false_alarm_rate"))} | '
+                     f'{_pct(r.get("nominal_miss_rate"))} | '
+                     f'{_pct(r.get("critical_false_alarm_rate"))} | '
+                     f'{_pct(r.get("critical_miss_rate"))} |')
+    sh = actionable.get('shift')
+    if sh:
+        parts += ['', f'## Shift warning: a RiskMonitor trained without {sh["held_out_kind"]} '
+                      'scenes', '',
+                  '| signal | AUROC (held-out kind vs the others, test frames) |', '|---|---|',
+                  f'| token distance (shift score) | {_pct(sh["token_distance_auroc"])} |',
+                  f'| member spread | {_pct(sh["member_spread_auroc"])} |', '',
+                  f'Warnings (shift score over its validation 99th percentile): '
+                  f'{_pct(sh["warn_rate_in_distribution"])} % of the other kinds\' frames, '
+                  f'{_pct(sh["warn_rate_held_out"])} % of the held-out kind\'s.']
+        if 'held_out_ap_without_kind' in sh:
+            parts += ['', f'Risk AP on the held-out kind\'s frames: '
+                          f'{_pct(sh["held_out_ap_without_kind"])} % without it in training, '
+                          f'{_pct(sh["held_out_ap_with_kind"])} % with it.']
+    return parts
 
 
 def write_report(out_dir, results, scores, test_sets):

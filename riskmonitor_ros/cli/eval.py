@@ -3,7 +3,7 @@ import csv
 import json
 from pathlib import Path
 
-from riskmonitor_ros import checkpoint, recipe
+from riskmonitor_ros import checkpoint, recipe, thresholds
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.cli.common import add_truncated_argument, format_metrics, load_bags
 
@@ -26,6 +26,23 @@ def add_arguments(parser):
     add_truncated_argument(parser)
 
 
+def mode_report(record, labels, risks):
+    """Return {mode: threshold, false-alarm and miss rates} at the default budgets."""
+    out = {}
+    for mode in thresholds.MODES:
+        try:
+            t = thresholds.checkpoint_threshold(record, mode)
+        except thresholds.ThresholdError as err:
+            out[mode] = {'refused': str(err)}
+            continue
+        alarms = risks >= t
+        out[mode] = {'threshold': t,
+                     'false_alarm_rate': float(alarms[~labels].mean()) if (~labels).any()
+                     else 0.0,
+                     'miss_rate': float((~alarms[labels]).mean()) if labels.any() else 0.0}
+    return out
+
+
 def main(args):
     """Run the verb; return the exit code."""
     model, record = checkpoint.load_checkpoint(args.checkpoint, args.device)
@@ -34,9 +51,18 @@ def main(args):
                      allow_truncated=args.allow_truncated)
     report, risks = recipe.evaluate(model, record.threshold, data, args.batch_size, args.device,
                                     progress=not args.quiet)
-    print(f'{args.checkpoint}: {cfg.model}, {cfg.n_members} members')
+    calibrated = 'calibrated' if record.calibration else 'uncalibrated (an older checkpoint)'
+    print(f'{args.checkpoint}: {cfg.model}, {cfg.n_members} members, {calibrated} risks')
     print(format_metrics(report))
     print(f'alarms at threshold {record.threshold:.3f}: {report["alarms"]}')
+    report['threshold_modes'] = mode_report(record, data.labels, risks)
+    for mode, row in report['threshold_modes'].items():
+        if 'refused' in row:
+            print(f'  {mode}: {row["refused"]}')
+        else:
+            print(f'  {mode} threshold {row["threshold"]:.3f}: alarms on '
+                  f'{100 * row["false_alarm_rate"]:.1f} % of safe frames, '
+                  f'{100 * row["miss_rate"]:.1f} % of collision frames missed')
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report, indent=2, sort_keys=True) + '\n')
