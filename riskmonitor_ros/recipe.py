@@ -29,11 +29,13 @@ class Recipe:
     layers: int = 1  # cross-attention decoder layers; the paper finds one enough
     val_split: float = 0.2  # share of frames, as whole sequences, held out for validation
     settings: training.TrainSettings = field(default_factory=training.TrainSettings)
+    widths: dict = field(default_factory=dict)  # other ModelConfig fields (n_heads, ffn_dim, ...)
 
     def config(self, data, n_members):
         """Return the ModelConfig of this recipe for a dataset's token geometry."""
         return ModelConfig(model=self.model, d=data.d, n_modes=data.n_modes,
-                           n_members=n_members, n_layers=self.layers, inputs=self.inputs)
+                           n_members=n_members, n_layers=self.layers, inputs=self.inputs,
+                           **self.widths)
 
 
 @dataclass
