@@ -1,9 +1,13 @@
 """riskmonitor_node over real rclpy and Fast DDS: the node, the test client and publishers in
 separate processes, each test on its own ROS domain."""
+from importlib.metadata import entry_points
+import os
 from pathlib import Path
+import runpy
 import subprocess
 import sys
 import time
+import types
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
@@ -11,15 +15,18 @@ import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_harness import (Client, controlled_checkpoint, D, diagnostic_values, motion_tokens,
                          MOTION_TOPIC, N_MODES, next_domain_id, PLAN_TOPIC, plan_token,
                          publish_frame, riskmonitor_checkpoint, ros_env, stamp, start_node)
 from sensor_msgs.msg import Image
 from std_msgs.msg import Bool, Float32
 from std_srvs.srv import SetBool
+import yaml
 
 from riskmonitor_ros import tokens
 from riskmonitor_ros.brake import brake_series, BrakeSettings
+from riskmonitor_ros.checkpoint import load_checkpoint, read_checkpoint_info, save_checkpoint
 from riskmonitor_ros.frame_scorer import RiskScorer
 
 NODE = '/riskmonitor'
@@ -361,21 +368,375 @@ def test_bad_precision_is_one_clear_error_and_exit_code_1():
     assert 'Traceback' not in result.stderr
 
 
-def test_the_packaged_config_file_loads(rig_factory, tmp_path):
-    config = Path(__file__).resolve().parents[2] / 'config' / 'riskmonitor.yaml'
-    rig = rig_factory(extra_args=['--params-file', str(config)])
-    assert _get(rig, 'on_stale').value == 'brake'
-    assert _get(rig, 'threads').value == 1
-    assert _get(rig, 'threshold').value == pytest.approx(0.5)  # from the checkpoint
+REPO = Path(__file__).resolve().parents[2]
+OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
+                          DiagnosticStatus.STALE)
+
+
+def _level(entry):
+    return entry[1].status[0].level
+
+
+def _diag_value(rig, key):
+    return diagnostic_values(rig.diag[-1][1]).get(key) if rig.diag else None
+
+
+def _publish_invalid(rig, i):
+    """Publish frame i with a NaN in its plan token (refused as non_finite)."""
+    plan = tokens.array_to_image(plan_token(False), stamp(i))
+    data = np.frombuffer(bytes(plan.data), '<f4').copy()
+    data[0] = np.nan
+    plan.data = data.tobytes()
+    rig.plan_pub.publish(plan)
+    rig.motion_pub.publish(tokens.array_to_image(motion_tokens(1), stamp(i)))
+
+
+def _feed_until(rig, predicate, first, pubs=None, timeout_s=10.0):
+    """Publish safe frames first, first + 1, ... every 0.1 s until predicate(); return the next
+    frame index if it came true in time, else None."""
+    plan_pub, motion_pub = pubs or (rig.plan_pub, rig.motion_pub)
+    deadline = time.monotonic() + timeout_s
+    i = first
+    while time.monotonic() < deadline:
+        publish_frame(plan_pub, motion_pub, stamp(i), plan_token(False), motion_tokens(1))
+        i += 1
+        if rig.client.spin_until(predicate, 0.1):
+            return i
+    return i if predicate() else None
+
+
+def _stale_after_frame(rig, start):
+    """Return the first frame status of rig.status[start:] and the STALE statuses after it."""
+    entries = rig.status[start:]
+    for k, entry in enumerate(entries):
+        if _level(entry) in (OK, WARN):
+            return entry, [e for e in entries[k + 1:] if _level(e) == STALE]
+    return None, []
+
+
+def _get_all(rig, names):
+    client = AsyncParameterClient(rig.client.node, 'riskmonitor')
+    assert client.wait_for_services(timeout_sec=10.0)
+    future = client.get_parameters(names)
+    assert rig.client.spin_until(future.done, 10)
+    return {name: Parameter.from_parameter_msg(ParameterMsg(name=name, value=value)).value
+            for name, value in zip(names, future.result().values)}
+
+
+def _enable_caller(rig):
+    client = rig.client.node.create_client(SetBool, f'{NODE}/enable')
+    assert client.wait_for_service(timeout_sec=10)
+
+    def call(flag):
+        future = client.call_async(SetBool.Request(data=flag))
+        assert rig.client.spin_until(future.done, 10)
+        return future.result()
+    return call
+
+
+def test_on_invalid_ignore_counts_the_message_and_keeps_the_last_command(rig_factory):
+    rig = rig_factory(on_invalid='ignore', timeout_s=30.0)
+    rig.frame(0, plan_token(False), motion_tokens(1))
+    rig.wait_frames(1)
+    _publish_invalid(rig, 1)
+    assert rig.client.spin_until(lambda: _diag_value(rig, 'rejected_non_finite') == '1', 5), \
+        rig.node.log()
+    rig.frame(2, plan_token(False), motion_tokens(1))
+    rig.wait_frames(2)
+    # One writer per topic, reliable: a brake or fault status for the refused message would
+    # have arrived between the two frames'.
+    assert [m.data for _, m in rig.brake] == [False, False]
+    assert [_level(e) for e in rig.status] == [OK, OK]
+    assert _diag_value(rig, 'rejected') == '1'
+
+
+@pytest.mark.parametrize('on_stale, after_braking, after_released', [
+    ('brake', True, True), ('hold', True, False), ('release', False, False)])
+def test_stale_command_follows_on_stale_after_scored_frames(rig_factory, on_stale,
+                                                            after_braking, after_released):
+    rig = rig_factory(timeout_s=0.5, stale_rate_hz=20.0, min_hold_s=0.0, on_stale=on_stale)
+    # A risky frame engages the brake, a safe one releases it; then inputs go stale each time.
+    for i, (risky, expected) in enumerate([(True, after_braking), (False, after_released)]):
+        start = len(rig.status)
+        rig.frame(i, plan_token(risky), motion_tokens(1))
+
+        def stale_brakes():
+            frame, stale = _stale_after_frame(rig, start)
+            # Earlier commands were sent before the frame; stale ones come 0.5 s after it.
+            later = [m.data for t, m in rig.brake if frame and t > frame[0] + 0.3]
+            return frame, stale, later
+        assert rig.client.spin_until(
+            lambda: len(stale_brakes()[1]) >= 3 and len(stale_brakes()[2]) >= 3, 10), \
+            rig.node.log()
+        frame, stale, later = stale_brakes()
+        assert diagnostic_values(frame[1])['brake'] == str(risky).lower()
+        assert {diagnostic_values(m)['brake'] for _, m in stale} == {str(expected).lower()}
+        assert set(later) == {expected}, (on_stale, i)
+
+
+def test_diagnostics_and_status_recover_from_invalid_input(rig_factory):
+    rig = rig_factory(timeout_s=30.0)
+    rig.frame(0, plan_token(False), motion_tokens(1))
+    rig.wait_frames(1)
+    _publish_invalid(rig, 1)
+    assert rig.client.spin_until(lambda: rig.last_diag().level == ERROR, 5), rig.node.log()
+    error_at = max(k for k, e in enumerate(rig.status) if _level(e) == ERROR)
+    assert rig.brake[-1][1].data is True
+
+    def recovered():
+        return (rig.last_diag().level == OK and len(rig.status) > error_at + 1
+                and rig.brake[-1][1].data is False)
+    assert _feed_until(rig, recovered, first=2), rig.node.log()
+    after = rig.status[error_at + 1:]
+    assert {_level(e) for e in after} == {OK}
+    assert all('risk' in diagnostic_values(m) for _, m in after)
+    assert _diag_value(rig, 'rejected') == '1' and int(_diag_value(rig, 'frames')) >= 2
+
+
+def test_diagnostics_and_status_recover_from_stale_input(rig_factory):
+    rig = rig_factory(timeout_s=1.0)  # stale from start-up: no frame yet
+    assert rig.client.spin_until(
+        lambda: rig.last_diag().level == STALE and rig.status and _level(rig.status[-1]) == STALE
+        and rig.brake and rig.brake[-1][1].data is True, 10), rig.node.log()
+    stale_at = len(rig.status)
+
+    def recovered():
+        return (rig.last_diag().level == OK and _level(rig.status[-1]) == OK
+                and rig.brake[-1][1].data is False)
+    following = _feed_until(rig, recovered, first=0)
+    assert following, rig.node.log()
+    first_frame = next(k for k, e in enumerate(rig.status) if k >= stale_at and _level(e) == OK)
+    settled = len(rig.status) + 5
+    assert _feed_until(rig, lambda: len(rig.status) >= settled, first=following), \
+        rig.node.log()
+    # Frames every 0.1 s, timeout 1 s: no fault status once frames flow again.
+    assert {_level(e) for e in rig.status[first_frame:]} == {OK}
+    assert rig.last_diag().message == 'ok' and int(_diag_value(rig, 'frames')) >= 1
+
+
+def test_runtime_timeout_s_and_on_stale_take_effect(rig_factory):
+    rig = rig_factory(timeout_s=30.0, min_hold_s=0.0)
     rig.frame(0, plan_token(True), motion_tokens(1))
     rig.wait_frames(1)
     assert rig.brake[-1][1].data is True
+    assert _set(rig, on_stale='release') == [True]
+    start, set_at = len(rig.status), time.monotonic()
+    assert _set(rig, timeout_s=0.5) == [True]  # 30 s would not go stale within the wait
+    assert rig.client.spin_until(
+        lambda: len([e for e in rig.status[start:] if _level(e) == STALE]) >= 3
+        and rig.last_diag().level == STALE, 10), rig.node.log()
+    stale = [m for _, m in rig.status[start:]]
+    assert {m.status[0].level for m in stale} == {STALE}
+    assert {diagnostic_values(m)['brake'] for m in stale} == {'false'}  # released, not braked
+    assert {m.data for t, m in rig.brake if t > set_at} == {False}
 
 
-def test_launch_file_names_the_node_config_and_topics():
-    text = (Path(__file__).resolve().parents[2] / 'launch' / 'riskmonitor_launch.py'
-            ).read_text()
-    compile(text, 'riskmonitor_launch.py', 'exec')
-    for needle in ("executable='riskmonitor_node'", "'riskmonitor.yaml'", "'/planner/plan_token'",
-                   "'/planner/motion_tokens'", "('plan_token',", "('motion_tokens',"):
-        assert needle in text
+def test_runtime_engage_frames_and_min_hold_s_take_effect(rig_factory):
+    rig = rig_factory(engage_frames=1, min_hold_s=0.0, timeout_s=30.0)
+    assert _set(rig, engage_frames=2) == [True]
+    assert _set(rig, min_hold_s=0.25) == [True]
+    pattern = [1, 1, 0, 0, 0, 0]
+    for i, risky in enumerate(pattern):
+        rig.frame(i, plan_token(risky), motion_tokens(1))
+    rig.wait_frames(len(pattern))
+    brakes = [diagnostic_values(m)['brake'] == 'true' for m in rig.frame_statuses()]
+    risks = [m.data for _, m in rig.risk]
+    offline = brake_series(risks, [i * 0.1 for i in range(len(pattern))],
+                           BrakeSettings(0.5, 0.1, engage_frames=2, min_hold_s=0.25))
+    # Engaged at the second risky frame, held 0.25 s of stamps; before the change the first
+    # frame would brake and the third release.
+    assert brakes == offline == [False, True, True, True, False, False]
+
+
+def test_runtime_on_invalid_takes_effect(rig_factory):
+    rig = rig_factory(timeout_s=30.0)  # on_invalid: brake
+    rig.frame(0, plan_token(False), motion_tokens(1))
+    rig.wait_frames(1)
+    assert _set(rig, on_invalid='ignore') == [True]
+    _publish_invalid(rig, 1)
+    assert rig.client.spin_until(lambda: _diag_value(rig, 'rejected_non_finite') == '1', 5)
+    rig.frame(2, plan_token(False), motion_tokens(1))
+    rig.wait_frames(2)
+    assert [m.data for _, m in rig.brake] == [False, False]
+    assert ERROR not in [_level(e) for e in rig.status]
+    assert _set(rig, on_invalid='brake') == [True]
+    _publish_invalid(rig, 3)
+    assert rig.client.spin_until(
+        lambda: rig.brake[-1][1].data is True and _level(rig.status[-1]) == ERROR, 10), \
+        rig.node.log()
+
+
+def test_runtime_sequence_gap_s_restarts_the_brake_policy(rig_factory):
+    rig = rig_factory(engage_frames=2, min_hold_s=5.0, timeout_s=30.0)
+    assert _get(rig, 'sequence_gap_s').value == pytest.approx(1.0)
+    assert _set(rig, sequence_gap_s=0.0) == [False]  # out of range
+    assert _set(rig, sequence_gap_s=0.15) == [True]
+    # (frame index, risky): stamps 0.1 s apart, gaps of 0.3 s before frames 5 and 9.
+    frames = [(0, 1), (1, 1), (2, 0), (5, 0), (6, 1), (9, 1), (10, 1)]
+    for i, risky in frames:
+        rig.frame(i, plan_token(risky), motion_tokens(1))
+    rig.wait_frames(len(frames))
+    brakes = [diagnostic_values(m)['brake'] == 'true' for m in rig.frame_statuses()]
+    risks = [m.data for _, m in rig.risk]
+    offline = brake_series(risks, [i * 0.1 for i, _ in frames],
+                           BrakeSettings(0.5, 0.1, engage_frames=2, min_hold_s=5.0,
+                                         sequence_gap_s=0.15))
+    # The held brake is released after the first gap, the engage count restarts after the
+    # second; with the 1 s default the brake would hold from frame 1 on.
+    assert brakes == offline == [False, True, True, False, False, False, True]
+
+
+def test_diagnostics_warn_while_disabled_and_ok_after_re_enable(rig_factory):
+    rig = rig_factory(timeout_s=0.5, min_hold_s=5.0)
+    call = _enable_caller(rig)
+    rig.frame(0, plan_token(True), motion_tokens(1))
+    rig.wait_frames(1)
+    assert diagnostic_values(rig.frame_statuses()[0])['brake'] == 'true'  # held for 5 s
+    assert call(False).success
+    assert rig.client.spin_until(
+        lambda: rig.brake[-1][1].data is False and rig.last_diag().level == WARN
+        and _diag_value(rig, 'enabled') == 'false', 5), rig.node.log()
+    assert rig.last_diag().message == 'disabled'
+    assert call(True).success
+    scored = len(rig.frame_statuses())
+    assert _feed_until(
+        rig, lambda: rig.last_diag().level == OK and _diag_value(rig, 'enabled') == 'true'
+        and len(rig.frame_statuses()) > scored, first=1), rig.node.log()
+    # The brake policy restarted: frame 1 is 0.1 s of stamps after the engaging frame 0.
+    after = rig.frame_statuses()[scored:]
+    assert {diagnostic_values(m)['brake'] for m in after} == {'false'}
+
+
+def test_best_effort_qos_on_the_node_inputs_and_outputs(rig_factory):
+    rig = rig_factory(qos_reliability='best_effort', timeout_s=30.0)
+    node = rig.client.node
+    outputs = {f'{NODE}/risk': Float32, f'{NODE}/brake': Bool, f'{NODE}/status': DiagnosticArray}
+
+    def reliability():
+        found = {t: node.get_publishers_info_by_topic(t) for t in [*outputs, '/diagnostics']}
+        found.update({t: node.get_subscriptions_info_by_topic(t)
+                      for t in (PLAN_TOPIC, MOTION_TOPIC)})
+        return {t: [i.qos_profile.reliability for i in infos if i.node_name == 'riskmonitor']
+                for t, infos in found.items()}
+    assert rig.client.spin_until(lambda: all(reliability().values()), 10), reliability()
+    best_effort = ReliabilityPolicy.BEST_EFFORT
+    assert reliability() == {**{t: [best_effort] for t in [*outputs, PLAN_TOPIC, MOTION_TOPIC]},
+                             '/diagnostics': [ReliabilityPolicy.RELIABLE]}
+    qos = QoSProfile(depth=10, reliability=best_effort)
+    for topic, msg_type in outputs.items():
+        rig.client.record(msg_type, topic, qos)  # into rig.risk, rig.brake, rig.status
+    pubs = (node.create_publisher(Image, PLAN_TOPIC, qos),
+            node.create_publisher(Image, MOTION_TOPIC, qos))
+    # A best-effort publisher matches a best-effort subscription only.
+    assert rig.client.spin_until(lambda: all(p.get_subscription_count() for p in pubs), 10)
+    assert _feed_until(rig, lambda: rig.risk and rig.brake and rig.frame_statuses(), first=0,
+                       pubs=pubs), rig.node.log()
+    assert rig.risk[0][1].data < 0.5 and rig.brake[0][1].data is False
+
+
+def _checkpoint_with_threshold(path, threshold):
+    """Write the controlled checkpoint with another recorded threshold."""
+    model, _ = load_checkpoint(controlled_checkpoint(path))
+    save_checkpoint(path, model, threshold, {'purpose': 'test'})
+    return path
+
+
+def test_the_packaged_config_file_sets_the_node_parameters(rig_factory, tmp_path):
+    config = REPO / 'config' / 'riskmonitor.yaml'
+    shipped = yaml.safe_load(config.read_text())['riskmonitor']['ros__parameters']
+    ckpt = _checkpoint_with_threshold(tmp_path / 'ctl_t03.safetensors', 0.3)
+    rig = rig_factory(ckpt, extra_args=['--params-file', str(config)])
+    names = sorted(set(shipped) - {'checkpoint'})  # the rig's -p checkpoint overrides the file
+    assert _get_all(rig, names) == {name: shipped[name] for name in names}
+    assert shipped['threads'] == 1  # the declared default is 0: the file was loaded
+    threshold = read_checkpoint_info(ckpt).threshold  # the file sets none: the checkpoint's
+    assert _get(rig, 'threshold').value == pytest.approx(threshold) == 0.3
+    rig.frame(0, plan_token(False), motion_tokens(1))
+    rig.wait_frames(1)
+    status = diagnostic_values(rig.frame_statuses()[0])
+    assert status['brake'] == 'false' and status['threshold'] == '0.300000'
+    assert rig.risk[0][1].data < threshold
+    assert any(m.data is False for _, m in rig.brake)  # the frame's command, among stale brakes
+
+
+class _Recorded:
+    """A stand-in for a launch class: keeps its constructor arguments."""
+
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+def _launch_stand_ins(monkeypatch, share_dir):
+    """Put minimal launch, launch_ros and ament_index_python modules into sys.modules."""
+    asked = []
+
+    class LaunchDescription(_Recorded):
+        def __init__(self, initial_entities=None, *, deprecated_reason=None):
+            super().__init__(initial_entities)
+            self.entities = list(initial_entities or [])
+
+    class DeclareLaunchArgument(_Recorded):
+        def __init__(self, name, *, default_value=None, description=None, choices=None):
+            super().__init__(name, default_value=default_value, description=description)
+            self.name, self.default_value = name, default_value
+
+    class LaunchConfiguration(_Recorded):
+        def __init__(self, variable_name, *, default=None):
+            super().__init__(variable_name, default=default)
+            self.variable_name = variable_name
+
+    class Node(_Recorded):
+        def __init__(self, *, executable, package=None, name=None, namespace=None,
+                     parameters=None, remappings=None, **kwargs):
+            super().__init__(executable=executable, package=package, name=name,
+                             namespace=namespace, parameters=parameters,
+                             remappings=remappings, **kwargs)
+
+    def get_package_share_directory(package):
+        asked.append(package)
+        return str(share_dir)
+    modules = {
+        'launch': {'LaunchDescription': LaunchDescription},
+        'launch.actions': {'DeclareLaunchArgument': DeclareLaunchArgument},
+        'launch.substitutions': {'LaunchConfiguration': LaunchConfiguration},
+        'launch_ros': {},
+        'launch_ros.actions': {'Node': Node},
+        'ament_index_python': {},
+        'ament_index_python.packages': {
+            'get_package_share_directory': get_package_share_directory},
+    }
+    for name, attrs in modules.items():
+        module = types.ModuleType(name)
+        module.__dict__.update(attrs)
+        monkeypatch.setitem(sys.modules, name, module)
+    return types.SimpleNamespace(asked=asked, Node=Node, LaunchDescription=LaunchDescription,
+                                 DeclareLaunchArgument=DeclareLaunchArgument,
+                                 LaunchConfiguration=LaunchConfiguration)
+
+
+def test_launch_file_starts_the_node_as_the_readme_says(monkeypatch):
+    # The installed share directory has the source tree's launch/ and config/ (setup.py).
+    fake = _launch_stand_ins(monkeypatch, share_dir=REPO)
+    launch_file = REPO / 'launch' / 'riskmonitor_launch.py'
+    description = runpy.run_path(str(launch_file))['generate_launch_description']()
+    assert isinstance(description, fake.LaunchDescription)
+    assert fake.asked == ['riskmonitor_ros']
+    arguments = [e for e in description.entities if isinstance(e, fake.DeclareLaunchArgument)]
+    nodes = [e for e in description.entities if isinstance(e, fake.Node)]
+    assert len(arguments) + len(nodes) == len(description.entities) and len(nodes) == 1
+    config = os.path.join(str(REPO), 'config', 'riskmonitor.yaml')
+    assert {a.name: a.default_value for a in arguments} == {
+        'config': config, 'plan_token_topic': '/planner/plan_token',
+        'motion_tokens_topic': '/planner/motion_tokens'}
+    assert Path(config).is_file()
+    node = nodes[0].kwargs
+    assert (node['package'], node['executable'], node['name']) == (
+        'riskmonitor_ros', 'riskmonitor_node', 'riskmonitor')
+    scripts = {e.name: e.value for e in entry_points(group='console_scripts')}
+    assert scripts['riskmonitor_node'] == 'riskmonitor_ros.node:main'
+    assert node['namespace'] is None
+    (params,) = node['parameters']
+    assert isinstance(params, fake.LaunchConfiguration) and params.variable_name == 'config'
+    remaps = {source: target.variable_name for source, target in node['remappings']}
+    assert remaps == {'plan_token': 'plan_token_topic', 'motion_tokens': 'motion_tokens_topic'}
+    assert all(isinstance(t, fake.LaunchConfiguration) for _, t in node['remappings'])
