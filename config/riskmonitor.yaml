@@ -6,7 +6,7 @@ riskmonitor:
     device: cpu               # cpu or cuda
     precision: auto           # bf16 | fp32 | auto (bf16 where the CPU has native bf16)
     threads: 1                # torch CPU threads: 1 is fastest for N_a ~50, 2 for N_a ~300
-    hysteresis: 0.1           # release under threshold - hysteresis
+    hysteresis: 0.2           # release under threshold * (1 - hysteresis)
     engage_frames: 1          # consecutive frames over threshold before braking
     min_hold_s: 1.0           # shortest brake, seconds of frame stamps
     sequence_gap_s: 1.0       # a longer stamp gap (or a stamp going back) restarts the brake policy

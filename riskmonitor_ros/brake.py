@@ -1,7 +1,9 @@
 """The brake policy shared by the online node and offline scoring: when a risk stream brakes.
 
 Engage after `engage_frames` consecutive frames at or over the threshold; once engaged, hold
-for at least `min_hold_s` and release only when the risk falls under threshold - hysteresis.
+for at least `min_hold_s` and release only when the risk falls under
+threshold * (1 - hysteresis). The hysteresis is relative so that it fits any threshold: a
+calibrated risk on rare collisions may brake at a threshold of a few per cent.
 Times are the frames' stamps in seconds, online and offline, so that the node and
 `riskmonitor score` decide the same on the same frames whatever the replay rate. A stamp that
 goes back, or jumps forward by more than `sequence_gap_s`, starts a new sequence (drive): the
@@ -20,7 +22,7 @@ class BrakeSettings:
     """Parameters of the brake policy."""
 
     threshold: float = 0.5  # risk at or over this counts towards engaging
-    hysteresis: float = 0.1  # release under threshold - hysteresis
+    hysteresis: float = 0.2  # release under threshold * (1 - hysteresis)
     engage_frames: int = 1  # consecutive frames over threshold before braking
     min_hold_s: float = 1.0  # shortest brake, so the command does not chatter
     sequence_gap_s: float = SEQUENCE_GAP_S  # a longer stamp gap restarts the policy
@@ -33,9 +35,9 @@ def validate_brake_settings(s):
     """Raise ValueError naming the first setting out of range."""
     if not 0.0 <= s.threshold <= 1.0:
         raise ValueError(f'threshold must be in [0, 1], got {s.threshold}')
-    if not 0.0 <= s.hysteresis <= s.threshold:
-        raise ValueError(f'hysteresis must be in [0, threshold = {s.threshold}], '
-                         f'got {s.hysteresis}')
+    if not 0.0 <= s.hysteresis < 1.0:
+        raise ValueError(f'hysteresis must be in [0, 1) (a share of the threshold), got '
+                         f'{s.hysteresis}')
     if int(s.engage_frames) != s.engage_frames or s.engage_frames < 1:
         raise ValueError(f'engage_frames must be a positive integer, got {s.engage_frames}')
     if not s.min_hold_s >= 0.0:
@@ -75,7 +77,7 @@ class BrakePolicy:
             if self._over >= s.engage_frames:
                 self.braking = True
                 self._engaged_at_s = now_s
-        elif (risk < s.threshold - s.hysteresis
+        elif (risk < s.threshold * (1.0 - s.hysteresis)
               and now_s - self._engaged_at_s >= s.min_hold_s):
             self.braking = False
             self._engaged_at_s = None

@@ -80,7 +80,7 @@ def declare_parameters(node, load_scorer):
                    'threshold_mode)', 0.0, 1.0))
     # The brake defaults are BrakeSettings', which riskmonitor score uses too.
     declare('hysteresis', BrakeSettings.hysteresis,
-            _float('release under threshold - hysteresis', 0.0, 1.0))
+            _float('release under threshold * (1 - hysteresis)', 0.0, 0.999))
     declare('engage_frames', BrakeSettings.engage_frames,
             _int('consecutive frames over threshold before braking', 1, 1000))
     declare('min_hold_s', BrakeSettings.min_hold_s,

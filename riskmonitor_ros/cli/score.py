@@ -43,7 +43,7 @@ def add_arguments(parser):
                        help='miss mode: bound on the expected share of collision frames missed')
     brake.add_argument('--hysteresis', type=argtypes.non_negative_float,
                        default=BrakeSettings.hysteresis,
-                       help='release under threshold - hysteresis')
+                       help='release under threshold * (1 - hysteresis), in [0, 1)')
     brake.add_argument('--engage-frames', type=argtypes.positive_int,
                        default=BrakeSettings.engage_frames,
                        help='consecutive frames at or over the threshold before braking')

@@ -302,7 +302,7 @@ def test_runtime_parameter_changes_are_validated_and_take_effect(rig_factory):
     assert rig.brake[-1][1].data is True
     assert _set(rig, threshold=1.5) == [False]   # out of range
     assert _set(rig, on_stale='dance') == [False]
-    assert _set(rig, hysteresis=0.9) == [False]  # more than the threshold
+    assert _set(rig, hysteresis=1.0) == [False]  # a share of the threshold: under 1
     assert _set(rig, checkpoint='/elsewhere.safetensors') == [False]  # read-only
     assert _set(rig, threshold=0.999, hysteresis=0.0) == [True, True]
     assert _get(rig, 'threshold').value == pytest.approx(0.999)

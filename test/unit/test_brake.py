@@ -10,10 +10,17 @@ def test_engages_after_k_consecutive_frames_over_threshold():
 
 
 def test_threshold_is_inclusive_and_release_needs_the_lower_threshold():
-    s = BrakeSettings(threshold=0.5, hysteresis=0.2, engage_frames=1, min_hold_s=0.0)
+    s = BrakeSettings(threshold=0.5, hysteresis=0.4, engage_frames=1, min_hold_s=0.0)
     risks = [0.5, 0.4, 0.31, 0.3, 0.29, 0.5]
-    # Engaged at 0.5; 0.4, 0.31 and 0.3 are not under 0.5 - 0.2; 0.29 is.
+    # Engaged at 0.5; 0.4, 0.31 and 0.3 are not under 0.5 * (1 - 0.4); 0.29 is.
     assert brake_series(risks, range(6), s) == [True, True, True, True, False, True]
+
+
+def test_the_hysteresis_is_relative_to_a_low_threshold():
+    s = BrakeSettings(threshold=0.05, hysteresis=0.2, engage_frames=1, min_hold_s=0.0)
+    risks = [0.06, 0.041, 0.0405, 0.039, 0.05]
+    # A calibrated risk on rare collisions: engaged at 0.06, released under 0.05 * 0.8 = 0.04.
+    assert brake_series(risks, range(5), s) == [True, True, True, False, True]
 
 
 def test_minimum_hold_time_on_the_callers_clock():
@@ -37,7 +44,8 @@ def test_reset_forgets_the_history():
 
 @pytest.mark.parametrize('kwargs, match', [
     (dict(threshold=1.2), 'threshold'),
-    (dict(threshold=0.3, hysteresis=0.4), 'hysteresis'),
+    (dict(threshold=0.3, hysteresis=1.0), 'hysteresis'),
+    (dict(hysteresis=-0.1), 'hysteresis'),
     (dict(engage_frames=0), 'engage_frames'),
     (dict(engage_frames=1.5), 'engage_frames'),
     (dict(min_hold_s=-1.0), 'min_hold_s'),
