@@ -5,6 +5,7 @@ derived from (seed, split, set, k), so the bag is the same whatever the number o
 Frames are 0.5 s apart (the planner's 2 Hz) and runs are separated by a 10 s gap, so the
 gap-based sequence split of riskmonitor_ros.dataset keeps every run whole.
 """
+import functools
 import json
 import multiprocessing
 import time
@@ -135,8 +136,26 @@ def imap_pool(fn, items, workers, initializer, initargs):
         finally:
             torch.set_num_threads(previous)
         return
-    with _CONTEXT.Pool(workers, initializer, initargs) as pool:
-        yield from pool.imap(fn, items)
+    with _CONTEXT.Pool(workers, _guarded_init, (initializer, *initargs)) as pool:
+        yield from pool.imap(functools.partial(_guarded_call, fn), items)
+
+
+_init_errors = []  # a worker's initializer error, raised again by its first task
+
+
+def _guarded_init(initializer, *initargs):
+    # A pool whose initializer raises replaces the dead worker for ever: the parent would hang.
+    # Keep the worker alive instead and fail its first task, which ends the pool in the parent.
+    try:
+        initializer(*initargs)
+    except Exception as err:  # noqa: B902 (any error: re-raised by the task below)
+        _init_errors.append(err)
+
+
+def _guarded_call(fn, item):
+    if _init_errors:
+        raise _init_errors[0]
+    return fn(item)
 
 
 def generate_bag(path, split, set_name, n_runs, planner_path, seed=0, workers=2,
