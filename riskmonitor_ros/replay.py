@@ -2,7 +2,9 @@
 
 The recorded CDR bytes are published as they are (no decode and re-encode). Timing follows the
 MCAP log time, or the header stamp when asked; pause, resume and play-next are services (and
-keys on a terminal); /clock can be published for nodes on use_sim_time.
+keys on a terminal); /clock can be published for nodes on use_sim_time. Within a bag /clock never
+goes back: it holds at the bag time reached while paused and after the bag's end, and a pause
+takes no bag time.
 """
 from dataclasses import dataclass, field
 import importlib
@@ -65,21 +67,49 @@ def message_class(msg_type):
         raise bag.BagError(f'message type {msg_type!r} is not installed; cannot play it') from None
 
 
+RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
+               'best_effort': ReliabilityPolicy.BEST_EFFORT}
+DURABILITY = {'volatile': DurabilityPolicy.VOLATILE,
+              'transient_local': DurabilityPolicy.TRANSIENT_LOCAL}
+HISTORY = {'keep_last': HistoryPolicy.KEEP_LAST, 'keep_all': HistoryPolicy.KEEP_ALL}
+DEFAULT_DEPTH = 10  # rosbag2's, for a recording whose offer does not say (discovery carries none)
+
+
+def check_qos_override(policies):
+    """Raise ValueError unless policies ({policy: value}) is an override the player applies."""
+    choices = {'reliability': RELIABILITY, 'durability': DURABILITY, 'history': HISTORY}
+    for policy, value in policies.items():
+        if policy == 'depth':
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f'depth must be a positive integer, got {value!r}')
+        elif policy not in choices:
+            raise ValueError(f'unknown QoS policy {policy!r}; known: depth, '
+                             f'{", ".join(choices)}')
+        elif value not in choices[policy]:
+            raise ValueError(f'{policy} must be one of {", ".join(choices[policy])}, '
+                             f'got {value!r}')
+
+
 def qos_from_bag(qos_yaml, override=None):
-    """Return the QoSProfile a topic was recorded with, with overrides applied."""
+    """Return the QoSProfile to publish a topic with: the recorded offer, then the override.
+
+    A recorder learns history and depth from no one (DDS discovery does not carry them, so a
+    recording says `unknown`, 0): where the recorded offer names none, KEEP_LAST with rosbag2's
+    default depth.
+    """
+    check_qos_override(override or {})
     profiles = yaml.safe_load(qos_yaml) if qos_yaml else None
-    profile = dict(profiles[0]) if profiles else {}
+    recorded = dict(profiles[0]) if profiles else {}
+    depth = recorded.get('depth')
+    profile = {policy: recorded.get(policy) if recorded.get(policy) in table else default
+               for policy, table, default in (('reliability', RELIABILITY, 'reliable'),
+                                              ('durability', DURABILITY, 'volatile'),
+                                              ('history', HISTORY, 'keep_last'))}
+    profile['depth'] = depth if isinstance(depth, int) and depth > 0 else DEFAULT_DEPTH
     profile.update(override or {})
-    reliability = {'reliable': ReliabilityPolicy.RELIABLE,
-                   'best_effort': ReliabilityPolicy.BEST_EFFORT}
-    durability = {'volatile': DurabilityPolicy.VOLATILE,
-                  'transient_local': DurabilityPolicy.TRANSIENT_LOCAL}
-    try:
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(profile.get('depth', 10)),
-                          reliability=reliability[profile.get('reliability', 'reliable')],
-                          durability=durability[profile.get('durability', 'volatile')])
-    except (KeyError, ValueError, TypeError) as exc:
-        raise ValueError(f'unsupported QoS {profile}: {exc}') from None
+    return QoSProfile(history=HISTORY[profile['history']], depth=profile['depth'],
+                      reliability=RELIABILITY[profile['reliability']],
+                      durability=DURABILITY[profile['durability']])
 
 
 class Player:
@@ -97,8 +127,10 @@ class Player:
         self._step = threading.Semaphore(0)
         self._stop = threading.Event()
         self._lock = threading.Lock()
-        self._bag_now_ns = None  # bag time of the last published message
-        self._timeline = None  # [wall time, bag time] pair that paces the current bag
+        # (monotonic s, bag ns): that bag time is due at that wall time; paces the current bag
+        # and extrapolates /clock while playing. None before and between bags.
+        self._timeline = None
+        self._held_ns = None  # the bag time /clock holds while not playing (paused, bag ended)
         for name, handler in (('pause', self._on_pause), ('resume', self._on_resume),
                               ('toggle_paused', self._on_toggle), ('play_next', self._on_next)):
             node.create_service(Trigger, f'~/{name}', handler)
@@ -110,13 +142,29 @@ class Player:
         """Return whether playback is paused."""
         return self._paused.is_set()
 
+    def pause(self):
+        """Pause; /clock holds at the bag time reached."""
+        with self._lock:
+            if not self.paused:
+                self._held_ns = self._bag_time_ns()
+                self._paused.set()
+
+    def resume(self):
+        """Play on from the bag time reached: the pause takes no bag time."""
+        with self._lock:
+            if self.paused:
+                if self._timeline is not None:
+                    self._timeline = (time.monotonic(), self._held_ns)
+                self._paused.clear()
+
     def toggle_paused(self):
         """Pause or resume."""
-        (self._paused.clear if self.paused else self._paused.set)()
+        (self.resume if self.paused else self.pause)()
 
     def play_next(self):
         """While paused, publish the next message now."""
-        self._step.release()
+        if self.paused:
+            self._step.release()
 
     def stop(self):
         """Stop playback at the next message."""
@@ -202,72 +250,76 @@ class Player:
 
     def _play_one(self, path, progress):
         start_ns = end_ns = None
-        for t, m in self._messages(path):
-            if start_ns is None:
-                start_ns = t + int(self.s.start_offset_s * 1e9)
-                end_ns = None if self.s.duration_s is None else start_ns + int(
-                    self.s.duration_s * 1e9)
-            if t < start_ns:
-                continue
-            if end_ns is not None and t > end_ns:
-                break
-            with self._lock:
-                if self._timeline is None:
-                    self._timeline = [time.monotonic(), t]  # wall time of bag time t
-                wall0, bag0 = self._timeline
-            target = wall0 + (t - bag0) * 1e-9 / self.s.rate
-            actual = self._wait(target)
-            with self._lock:
-                self._timeline[0] += actual - target  # pauses and steps shift the pace
-            if self._stop.is_set():
-                return
-            self._publish(m, t)
-            if progress is not None:
-                progress.update(1)
-        with self._lock:
-            self._timeline = None  # the next bag (or loop) starts its own timeline
+        try:
+            for t, m in self._messages(path):
+                if start_ns is None:
+                    start_ns = t + int(self.s.start_offset_s * 1e9)
+                    end_ns = None if self.s.duration_s is None else start_ns + int(
+                        self.s.duration_s * 1e9)
+                if t < start_ns:
+                    continue
+                if end_ns is not None and t > end_ns:
+                    break
+                with self._lock:
+                    starting = self._timeline is None
+                    if starting:  # the bag's first message is due now
+                        self._timeline, self._held_ns = (time.monotonic(), t), t
+                if starting and self._clock_pub is not None:
+                    self._publish_clock()  # use_sim_time nodes know the time before a message
+                if not self._wait(t):
+                    return
+                self._publish(m)
+                if progress is not None:
+                    progress.update(1)
+        finally:
+            with self._lock:  # /clock holds where it got to; the next bag starts its own pace
+                self._held_ns = self._bag_time_ns()
+                self._timeline = None
 
-    def _wait(self, target):
-        """Sleep until the wall time `target`, honouring pause; return the (shifted) target."""
-        while True:
-            if self._stop.is_set():
-                return target
+    def _wait(self, t):
+        """Sleep until bag time t is due, honouring pause and play-next; False when stopped."""
+        while not self._stop.is_set():
             if self.paused:
-                paused_at = time.monotonic()
                 if self._step.acquire(timeout=0.05):
-                    return time.monotonic()  # play-next: publish now, keep the pace from here
-                target += time.monotonic() - paused_at
+                    with self._lock:  # play-next: publish now; resume keeps the pace from t
+                        self._held_ns = max(self._held_ns, t)
+                    return True
                 continue
-            remaining = target - time.monotonic()
+            with self._lock:
+                wall, bag_ns = self._timeline
+            remaining = wall + (t - bag_ns) * 1e-9 / self.s.rate - time.monotonic()
             if remaining <= 0:
-                return target
+                return True
             time.sleep(min(remaining, 0.05))
+        return False
 
-    def _publish(self, m, t):
+    def _bag_time_ns(self):
+        """Return the bag time now, with the lock held: extrapolated while playing, else held."""
+        if self._timeline is None or self.paused:
+            return self._held_ns
+        wall, bag_ns = self._timeline
+        return bag_ns + int((time.monotonic() - wall) * self.s.rate * 1e9)
+
+    def _publish(self, m):
         topic, pub = self._publisher(m.topic, m.msg_type, m.qos_yaml)
         pub.publish(m.data)
-        with self._lock:
-            self._bag_now_ns = t
         self.report.published[topic] = self.report.published.get(topic, 0) + 1
 
     def _publish_clock(self):
         with self._lock:
-            now = self._bag_now_ns
-            if self._timeline is not None and not self.paused:
-                wall0, bag0 = self._timeline
-                now = bag0 + int((time.monotonic() - wall0) * self.s.rate * 1e9)
+            now = self._bag_time_ns()
         if now is not None:
             msg = Clock()
             msg.clock.sec, msg.clock.nanosec = tokens.ns_to_stamp(now)
             self._clock_pub.publish(msg)
 
     def _on_pause(self, _, response):
-        self._paused.set()
+        self.pause()
         response.success, response.message = True, 'paused'
         return response
 
     def _on_resume(self, _, response):
-        self._paused.clear()
+        self.resume()
         response.success, response.message = True, 'playing'
         return response
 

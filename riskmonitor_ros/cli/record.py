@@ -68,7 +68,8 @@ def main(args):
             signal.signal(sig, lambda *_: stop.append(True))
         node = Node('riskmonitor_record')
         recorder = Recorder(node, writer, args.topics or DEFAULT_TOPICS, record_all=args.all)
-        node.create_timer(0.2, recorder.discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        discovery = node.create_timer(0.2, recorder.discover,
+                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         start = time.monotonic()
@@ -78,6 +79,14 @@ def main(args):
                                     or time.monotonic() - start < args.duration):
                     executor.spin_once(timeout_sec=0.1)
                     progress.update(sum(recorder.counts.values()) - progress.n)
+                # What DDS has delivered (a reliable publisher counts it as received) goes in
+                # too: take the messages already waiting, for at most a second.
+                discovery.cancel()
+                idle, deadline = 0, time.monotonic() + 1.0
+                while idle < 3 and time.monotonic() < deadline:
+                    written = sum(recorder.counts.values())
+                    executor.spin_once(timeout_sec=0)
+                    idle = idle + 1 if sum(recorder.counts.values()) == written else 0
         finally:
             writer.close()
             executor.shutdown()

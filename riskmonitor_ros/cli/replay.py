@@ -1,4 +1,5 @@
 """riskmonitor replay: play token bags onto ROS topics with their original timing."""
+from pathlib import Path
 import re
 import signal
 import sys
@@ -48,9 +49,10 @@ def add_arguments(parser):
     parser.add_argument('--clock', type=argtypes.positive_float, nargs='?', const=40.0,
                         default=0.0, metavar='HZ',
                         help='publish /clock (for use_sim_time) at HZ (40 if no value)')
-    parser.add_argument('--qos-profile-overrides-path', type=argtypes.existing_path,
-                        metavar='YAML', help='per-topic QoS: {topic: {reliability: '
-                        'best_effort|reliable, durability: volatile|transient_local, depth: N}}')
+    parser.add_argument('--qos-profile-overrides-path', type=Path, metavar='YAML',
+                        help='per-topic QoS, as rosbag2\'s: {topic: {reliability: '
+                        'best_effort|reliable, durability: volatile|transient_local, '
+                        'history: keep_last|keep_all, depth: N}}')
     parser.add_argument('--start-paused', action='store_true',
                         help='start paused; resume with the ~/resume service or the space key')
     parser.add_argument('--timing', choices=('log', 'stamp'), default='log',
@@ -67,15 +69,27 @@ def add_arguments(parser):
 
 
 def load_qos_overrides(path):
-    """Return {topic: {policy: value}} from a QoS overrides YAML file."""
+    """Return {topic: {policy: value}} from a QoS overrides YAML file; BagError if it is bad."""
     if path is None:
         return {}
+    from riskmonitor_ros.replay import check_qos_override
+
+    if not path.is_file():
+        raise bag.BagError(f'{path}: no such QoS overrides file')
     try:
         data = yaml.safe_load(path.read_text()) or {}
     except yaml.YAMLError as exc:
-        raise bag.BagError(f'{path}: not YAML ({exc})') from None
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        problem = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
+        raise bag.BagError(f'{path}: not YAML{where}: {problem}') from None
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
         raise bag.BagError(f'{path}: expected a mapping of topic -> QoS policies')
+    for topic, policies in data.items():
+        try:
+            check_qos_override(policies)
+        except ValueError as exc:
+            raise bag.BagError(f'{path}: {topic}: {exc}') from None
     return data
 
 

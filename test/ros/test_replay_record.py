@@ -1,98 +1,30 @@
 """`riskmonitor replay` and `riskmonitor record` as separate processes over real Fast DDS."""
 import signal
-import subprocess
-import sys
-import time
 
+from cli_session import (FRAMES, PERIOD_NS, Session, stamp_of, T0, TOKEN_TOPICS, WAIT,
+                         WAIT_ALL, write_bag)
 import numpy as np
 import pytest
-from rclpy.qos import QoSProfile
-from ros_harness import Client, D, N_MODES, next_domain_id, ros_env
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from ros_harness import N_MODES
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
-from std_srvs.srv import Trigger
+import yaml
 
 from riskmonitor_ros import bag, tokens
-
-T0 = 1_700_000_000_000_000_000
-PERIOD_NS = 100_000_000  # 10 Hz frames
-FRAMES = 20
-WAIT = ('--wait-for', bag.PLAN_TOKEN_TOPIC, '--delay', '0.3')
-
-
-def _write_bag(path, frames=FRAMES, chunk_size=1024 * 1024):
-    rng = np.random.default_rng(0)
-    with bag.BagWriter(path, custom_data={'riskmonitor.n_modes': str(N_MODES)},
-                       chunk_size=chunk_size) as writer:
-        for i in range(frames):
-            stamp = T0 + i * PERIOD_NS
-            writer.write_frame(stamp, {
-                bag.PLAN_TOKEN_TOPIC: rng.normal(size=(1, D)),
-                bag.MOTION_TOKENS_TOPIC: rng.normal(size=((i % 3) * N_MODES, D)),
-                bag.COLLISION_LOSS_TOPIC: [[float(i % 4 == 0)]],
-            })
-    return path
+from riskmonitor_ros.record import offered_qos
 
 
 @pytest.fixture
 def token_bag(tmp_path):
-    return _write_bag(tmp_path / 'tokens')
-
-
-class Session:
-    """A client on a fresh domain plus helpers to run CLI verbs there."""
-
-    def __init__(self):
-        self.domain = next_domain_id()
-        self.client = Client(self.domain)
-        self.procs = []
-
-    def cli(self, *argv):
-        env = {**ros_env(self.domain), 'PYTHONFAULTHANDLER': '1'}
-        proc = subprocess.Popen([sys.executable, '-m', 'riskmonitor_ros.cli.main', *argv,
-                                 '--quiet'], env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
-        self.procs.append(proc)
-        return proc
-
-    def raw(self, topic, msg_type=Image):
-        box = []
-        self.client.node.create_subscription(
-            msg_type, topic, lambda data, info: box.append((time.monotonic(), data)),
-            QoSProfile(depth=100), raw=True)
-        return box
-
-    def finish(self, proc, timeout=60):
-        """Spin until proc exits, draining its pipes meanwhile (a full pipe would block it)."""
-        output = []
-
-        def exited():
-            try:
-                output.append(proc.communicate(timeout=0.01))
-            except subprocess.TimeoutExpired:
-                return False
-            return True
-
-        if not self.client.spin_until(exited, timeout):
-            proc.send_signal(signal.SIGABRT)  # faulthandler prints every thread's stack
-            _, err = proc.communicate(timeout=10)
-            raise AssertionError(f'no exit within {timeout} s; its stderr:\n{err[-6000:]}')
-        out, err = output[-1]
-        return proc.returncode, out, err
-
-    def close(self):
-        for proc in self.procs:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-        self.client.close()
+    return write_bag(tmp_path / 'tokens')
 
 
 @pytest.fixture
 def session():
-    s = Session()
-    yield s
-    s.close()
+    with Session() as s:
+        yield s
 
 
 def test_replay_publishes_the_recorded_bytes_with_the_recorded_timing(session, token_bag):
@@ -102,13 +34,13 @@ def test_replay_publishes_the_recorded_bytes_with_the_recorded_timing(session, t
                                                 *WAIT))
     assert code == 0, err
     assert f'published {3 * FRAMES} messages' in out
-    session.client.spin_for(0.3)
+    assert session.client.spin_until(lambda: len(plan) == len(motion) == FRAMES, 5)
     recorded = {t: [m.data for m in bag.iter_raw(token_bag, t)] for t in
                 (bag.PLAN_TOKEN_TOPIC, bag.MOTION_TOKENS_TOPIC)}
     assert [d for _, d in plan] == recorded[bag.PLAN_TOKEN_TOPIC]  # byte for byte
     assert [d for _, d in motion] == recorded[bag.MOTION_TOKENS_TOPIC]
     gaps = np.diff([t for t, _ in plan])
-    assert np.median(gaps) == pytest.approx(0.05, abs=0.015)  # 0.1 s at rate 2
+    assert np.median(gaps) == pytest.approx(0.05, rel=0.3)  # 0.1 s at rate 2
     assert [t for t, _ in plan][-1] - plan[0][0] == pytest.approx(0.95, abs=0.25)
 
 
@@ -121,8 +53,8 @@ def test_start_offset_duration_topics_exclude_and_remap(session, token_bag):
         '--playback-duration', '0.75', '--exclude', bag.COLLISION_LOSS_TOPIC,
         '--remap', f'{bag.PLAN_TOKEN_TOPIC}:=/other/plan', '--wait-for', '/other/plan'))
     assert code == 0, err
-    session.client.spin_for(0.3)
-    stamps = [tokens.stamp_to_ns(_decode(d).header.stamp) for _, d in plan]
+    assert session.client.spin_until(lambda: len(plan) == len(motion) == 8, 5)
+    stamps = [stamp_of(d) for _, d in plan]
     # Bag time 0.5 s to 1.25 s: frames 5 .. 12.
     assert stamps == [T0 + i * PERIOD_NS for i in range(5, 13)]
     assert len(motion) == 8 and not loss
@@ -130,13 +62,8 @@ def test_start_offset_duration_topics_exclude_and_remap(session, token_bag):
     code, _, err = session.finish(session.cli('replay', str(token_bag), '--rate', '10',
                                               '--topics', bag.PLAN_TOKEN_TOPIC, *WAIT))
     assert code == 0, err
-    session.client.spin_for(0.3)
-    assert len(only) == FRAMES and len(motion) == 8
-
-
-def _decode(data):
-    from rclpy.serialization import deserialize_message
-    return deserialize_message(data, Image)
+    assert session.client.spin_until(lambda: len(only) == FRAMES, 5)
+    assert len(motion) == 8
 
 
 def test_loop_plays_again_until_stopped(session, token_bag):
@@ -147,7 +74,7 @@ def test_loop_plays_again_until_stopped(session, token_bag):
     proc.send_signal(signal.SIGINT)
     code, out, _ = session.finish(proc)
     assert code == 0 and 'loops' in out
-    stamps = [tokens.stamp_to_ns(_decode(d).header.stamp) for _, d in plan]
+    stamps = [stamp_of(d) for _, d in plan]
     assert stamps[FRAMES] == T0 and stamps[2 * FRAMES] == T0  # it started over
 
 
@@ -165,15 +92,10 @@ def test_clock_follows_bag_time(session, token_bag):
 
 
 def test_start_paused_then_play_next_and_resume(session, token_bag):
-    plan = session.raw(bag.PLAN_TOKEN_TOPIC)
+    plan, motion, loss = (session.raw(t) for t in TOKEN_TOPICS)
     session.cli('replay', str(token_bag), '--rate', '5', '--start-paused', *WAIT)
-
-    def call(name):
-        client = session.client.node.create_client(Trigger, f'/riskmonitor_replay/{name}')
-        assert client.wait_for_service(timeout_sec=20)
-        future = client.call_async(Trigger.Request())
-        assert session.client.spin_until(future.done, 10)
-        return future.result()
+    call = session.call
+    assert call('pause').success  # the services are up, the player waits
     session.client.spin_for(1.0)
     assert not plan  # paused from the start
     # A frame is written plan token, motion tokens, collision loss: one message a step.
@@ -181,7 +103,7 @@ def test_start_paused_then_play_next_and_resume(session, token_bag):
     assert session.client.spin_until(lambda: len(plan) == 1, 5)
     assert call('play_next').success
     assert call('play_next').success
-    session.client.spin_for(0.5)
+    assert session.client.spin_until(lambda: len(motion) == len(loss) == 1, 5)
     assert len(plan) == 1
     assert call('play_next').success
     assert session.client.spin_until(lambda: len(plan) == 2, 5)
@@ -190,7 +112,7 @@ def test_start_paused_then_play_next_and_resume(session, token_bag):
 
 
 def test_truncated_bag_plays_what_is_readable_and_says_what_was_lost(session, tmp_path):
-    path = _write_bag(tmp_path / 'cut', frames=60, chunk_size=4096)
+    path = write_bag(tmp_path / 'cut', frames=60, chunk_size=4096)
     (path / 'metadata.yaml').unlink()
     mcap_file = path / 'cut_0.mcap'
     mcap_file.write_bytes(mcap_file.read_bytes()[:mcap_file.stat().st_size * 2 // 3])
@@ -199,8 +121,9 @@ def test_truncated_bag_plays_what_is_readable_and_says_what_was_lost(session, tm
                                                 *WAIT))
     assert code == 0, err
     assert 'truncated' in err and 'lost' in err
-    session.client.spin_for(0.3)
-    assert 10 < len(plan) < 60
+    published = int(out.split()[1]) // 3  # 'published N messages ...', whole frames
+    assert 10 < published < 60
+    assert session.client.spin_until(lambda: len(plan) >= published, 5)
 
 
 def _mcap_bytes(directory):
@@ -208,19 +131,18 @@ def _mcap_bytes(directory):
 
 
 def _record(session, out, *extra):
-    proc = session.cli('record', '--out', str(out), '--n-modes', str(N_MODES), *extra)
-    # Give discovery a moment; the recorder subscribes to topics as they appear.
-    session.client.spin_for(1.0)
-    return proc
+    # The recorder subscribes to topics as they appear; a replay with WAIT_ALL plays only once
+    # it has subscribed to each.
+    return session.cli('record', '--out', str(out), '--n-modes', str(N_MODES), *extra)
 
 
 def test_record_a_replay_and_compare_frame_by_frame(session, token_bag, tmp_path):
     out = tmp_path / 'recorded'
     recorder = _record(session, out)
     code, _, err = session.finish(session.cli('replay', str(token_bag), '--rate', '4',
-                                              *WAIT))
+                                              *WAIT_ALL))
     assert code == 0, err
-    session.client.spin_for(1.0)
+    assert 'acknowledged' not in err  # the recorder had every message when the replay ended
     recorder.send_signal(signal.SIGINT)
     code, stdout, err = session.finish(recorder)
     assert code == 0, err
@@ -233,17 +155,15 @@ def test_record_a_replay_and_compare_frame_by_frame(session, token_bag, tmp_path
     for a, b in zip(original, copy):
         for topic, array in a.tensors.items():
             np.testing.assert_array_equal(b.tensors[topic], array)
-    assert bag.dump_qos([{'reliability': 'reliable'}]) != ''
-    assert 'reliable' in info.qos_profiles[bag.PLAN_TOKEN_TOPIC]
 
 
 @pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGKILL])
 def test_recording_survives_sigterm_and_a_hard_kill_leaves_readable_chunks(session, tmp_path,
                                                                            sig):
-    source = _write_bag(tmp_path / 'long', frames=200)
+    source = write_bag(tmp_path / 'long', frames=200)
     out = tmp_path / 'recorded'
     recorder = _record(session, out, '--chunk-size', '4096')
-    player = session.cli('replay', str(source), '--rate', '2', *WAIT)
+    player = session.cli('replay', str(source), '--rate', '2', *WAIT_ALL)
     assert session.client.spin_until(lambda: player.poll() is not None, 5) is False
     # Part of the way through: a quarter of the source's bytes recorded (a wait in seconds
     # counts the recorder's start-up too, which on a slow CPU took most of 4 s).
@@ -268,3 +188,47 @@ def test_recording_survives_sigterm_and_a_hard_kill_leaves_readable_chunks(sessi
     assert 5 < len(frames) < 200
     stamps = [f.stamp_ns for f in frames]
     assert stamps == sorted(stamps) and stamps[0] >= T0
+
+
+def test_recorded_qos_is_the_publishers_offer_and_plays_back_with_it(session, tmp_path):
+    out = tmp_path / 'recorded'
+    offer = QoSProfile(depth=3, reliability=ReliabilityPolicy.BEST_EFFORT,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                       deadline=Duration(seconds=2), lifespan=Duration(seconds=5),
+                       liveliness=LivelinessPolicy.MANUAL_BY_TOPIC,
+                       liveliness_lease_duration=Duration(seconds=3))
+    pub = session.client.node.create_publisher(Image, '/probe', offer)
+    recorder = _record(session, out, '/probe', '--chunk-size', '4096')
+    assert session.client.spin_until(lambda: pub.get_subscription_count() > 0, 30)
+    big = np.zeros((1, 2048), np.float32)  # 8 KB: every message closes a 4 KB chunk
+
+    def recorded_some():
+        pub.publish(tokens.array_to_image(big, T0))
+        return _mcap_bytes(out) > 32 * 1024
+    assert session.client.spin_until(recorded_some, 30)  # best effort: some, not all
+    recorder.send_signal(signal.SIGINT)
+    code, _, err = session.finish(recorder)
+    assert code == 0, err
+    recorded = yaml.safe_load(bag.read_info(out).qos_profiles['/probe'])
+    # What the publisher offers, policy by policy, as DDS discovery tells it. Discovery does not
+    # carry history and depth (they are the writer's own business): rosbag2 records those as
+    # `unknown`, 0, and so do we.
+    assert recorded == [{**offered_qos(offer), 'history': 'unknown', 'depth': 0}]
+    assert recorded[0]['reliability'] == 'best_effort'
+    assert recorded[0]['durability'] == 'transient_local'
+    assert recorded[0]['liveliness'] == 'manual_by_topic'
+    assert recorded[0]['deadline'] == {'sec': 2, 'nsec': 0}
+    # Played back, the topic is offered with the recorded policies (and a real depth).
+    session.client.node.destroy_publisher(pub)
+    player = session.cli('replay', str(out), '--start-paused', '--delay', '0')
+
+    def offered():
+        return [p.qos_profile for p in session.client.node.get_publishers_info_by_topic(
+            '/probe') if p.node_name == 'riskmonitor_replay']
+    assert session.client.spin_until(offered, 30)
+    assert offered()[0].reliability == ReliabilityPolicy.BEST_EFFORT
+    assert offered()[0].durability == DurabilityPolicy.TRANSIENT_LOCAL
+    player.send_signal(signal.SIGINT)
+    code, _, err = session.finish(player)
+    assert code == 0, err
+    assert 'depth' not in err, err  # no "zero depth with KEEP_LAST" from rclpy
