@@ -16,7 +16,9 @@ LOWER_IS_BETTER = {'ece'}
 SET_TITLES = {'nominal': 'nominal traffic (the nuScenes analogue, imbalanced)',
               'critical': 'safety-critical, balanced (the NeuroNCAP analogue)'}
 POLICY_TITLES = {'planner': 'planner alone', 'corridor': 'corridor brake (NeuroNCAP)',
-                 'riskmonitor': 'RiskMonitor brake', 'oracle': 'oracle (true label)'}
+                 'riskmonitor': 'RiskMonitor brake', 'oracle': 'oracle (true label)',
+                 'riskmonitor[false_alarm]': 'RiskMonitor brake, false_alarm threshold',
+                 'riskmonitor[miss]': 'RiskMonitor brake, miss threshold (conformal)'}
 
 
 def _pct(value):
