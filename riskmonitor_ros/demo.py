@@ -22,11 +22,13 @@ from riskmonitor_ros.node_process import NodeProcess
 from riskmonitor_ros.ros_context import pick_domain, ros_session
 
 QUEUE_DEPTH = 200  # deep queues: the demo wants every frame scored, even on a busy machine
-# Largest risk difference between the node (one frame a pass) and offline scoring (batches of
-# 64, zero-padded) that counts as agreement: the same folded model, so only the rounding of
-# GEMMs of other shapes differs. In bf16 one intermediate activation can round one bf16 step
-# the other way, which moves a risk by up to about 1e-3.
-RISK_TOLERANCE = {'fp32': 2e-6, 'bf16': 2e-3}
+# Largest risk difference between the node (one frame a pass, its ~/status risk to six
+# decimals) and offline scoring (batches of 64, zero-padded) that counts as agreement: the same
+# folded model, so only the decimals and the rounding of GEMMs of other shapes differ. On the
+# sample bags' 778 frames: 5.7e-7 in fp32 and 5.3e-7 in emulated bf16 (a CPU without native
+# bf16), 5e-7 of it the decimals. Native bf16 kernels chosen by shape can round an activation
+# one bf16 step the other way: 2e-4 on one of 663 frames when that was measured (not folded).
+RISK_TOLERANCE = {'fp32': 1e-6, 'bf16': 5e-4}
 STATUS_TOPIC, DIAGNOSTICS_TOPIC = '/riskmonitor/status', '/diagnostics'
 
 

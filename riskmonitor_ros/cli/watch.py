@@ -11,6 +11,10 @@ from riskmonitor_ros.cli import args as argtypes
 HELP = ('Show a running riskmonitor node live: risk and its recent history, brake, rate, '
         'latency, rejected inputs and diagnostic level.')
 PIPE_PERIOD_S = 1.0  # snapshot period when stdout is not a terminal
+# --once after the diagnostics: how long to wait for a frame too (its risk, brake and status).
+# The node publishes those only when it scores a frame; two diagnostics periods show one of any
+# node scoring at 0.5 Hz or more, whichever of the topics matched first.
+ONCE_FRAME_WAIT_S = 2.0
 _ENTER, _LEAVE = '\x1b[?1049h\x1b[?25l', '\x1b[?25h\x1b[?1049l'  # alternate screen, cursor
 
 
@@ -25,7 +29,8 @@ def add_arguments(parser):
                         help='exit after S seconds (default: run until Ctrl-C)')
     parser.add_argument('--once', action='store_true',
                         help="print one snapshot once the node's diagnostics arrived (within "
-                             '--duration, default 5 s) and exit; exit 1 if nothing arrived')
+                             '--duration, default 5 s) and a frame, or 2 s more without one, '
+                             'and exit; exit 1 if no diagnostics arrived')
     parser.add_argument('--color', '--colour', choices=('auto', 'always', 'never'),
                         default='auto', help='ANSI colours; auto: on a terminal without '
                                              'NO_COLOR')
@@ -73,17 +78,23 @@ def _run(args, state, executor, stop):
 
     with Screen(sys.stdout, live) as screen:
         next_draw_s = time.monotonic() + (0.0 if live else period_s)
+        health_since_s = None  # when the first diagnostics arrived (--once)
         while not stop:
             now = time.monotonic()
             if deadline is not None and now >= deadline:
                 break
             if args.once and state.level:
-                break
+                health_since_s = health_since_s or now
+                frame_seen = state.risks and state.brake is not None and state.frame
+                if frame_seen or now - health_since_s >= ONCE_FRAME_WAIT_S:
+                    break
             if now >= next_draw_s and not args.once:
                 screen.draw(frame())
                 next_draw_s = max(next_draw_s + period_s, now)
-            executor.spin_once(timeout_sec=min(0.05, max(0.0, next_draw_s - now)))
-        screen.draw(frame())
+            wait_s = 0.05 if args.once else min(0.05, max(0.0, next_draw_s - now))
+            executor.spin_once(timeout_sec=wait_s)
+        if state.level or not args.once:  # a failed --once prints its error line alone
+            screen.draw(frame())
     if args.once and not state.level:
         print(f'riskmonitor watch: error: no /diagnostics from {args.node} within '
               f'{duration_s:g} s (is it running, on this ROS_DOMAIN_ID?)', file=sys.stderr)

@@ -127,16 +127,23 @@ def test_default_brake_settings_are_the_nodes(files, tmp_path):
     assert summary['brake'] == {'threshold': 0.5, 'hysteresis': defaults.hysteresis,
                                 'engage_frames': defaults.engage_frames,
                                 'min_hold_s': defaults.min_hold_s,
-                                'threshold_from': 'checkpoint', 'sequence_gap_s': 1.0}
+                                'threshold_from': 'max_f1',  # the node's threshold_mode
+                                'sequence_gap_s': 1.0}
     assert summary['plots'] == [] and not list(out.glob('*.png'))
 
 
 def test_bf16_stays_close_to_fp32(files, tmp_path):
     assert main(['score', str(files / 'rm.safetensors'), str(files / 'drives'), '--out',
                  str(tmp_path), '--precision', 'bf16', '--no-plots', '--quiet']) == 0
-    _, risks, _, _ = _direct(files / 'rm.safetensors', files / 'drives')
-    got = [float(r['risk']) for r in _rows(tmp_path / 'frames.csv')]
-    assert got == pytest.approx(risks.tolist(), abs=2e-2)
+    _, risks, members, _ = _direct(files / 'rm.safetensors', files / 'drives')
+    rows = _rows(tmp_path / 'frames.csv')
+    got = np.array([float(r['risk']) for r in rows])
+    got_members = np.array([[float(r[f'member_{i}_risk']) for r in rows] for i in range(3)])
+    # docs/design.md: bf16 risks within 1e-3 of fp32, a member's within 3e-3. Measured on this
+    # bag 4.2e-4 and 8.9e-4: asserted with margins of 1.4 and 1.7.
+    assert np.abs(got - risks).max() <= 6e-4
+    assert np.abs(got_members - members).max() <= 1.5e-3
+    assert np.abs(got - risks).max() > 1e-6  # bf16 arithmetic, not fp32's
 
 
 def test_unlabelled_bag_scores_without_metrics(files, tmp_path, capsys):
@@ -163,8 +170,7 @@ def test_bad_input_is_one_line_naming_the_file(files, tmp_path, capsys):
     cases = [
         (['score', ckpt, str(garbage)], 'garbage.mcap'),
         (['score', str(garbage), str(files / 'drives')], 'garbage.mcap'),
-        (['score', ckpt, str(files / 'drives'), '--threshold', '0.05', '--hysteresis', '0.1'],
-         'hysteresis'),
+        (['score', ckpt, str(files / 'drives'), '--hysteresis', '1.0'], 'hysteresis'),
     ]
     for argv, name in cases:
         assert main(argv + ['--out', str(tmp_path / 'o'), '--quiet']) == 1

@@ -3,18 +3,24 @@ simulator, and decides exactly as the in-process RiskMonitorPolicy on the same r
 from fractions import Fraction
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
-from ros_harness import next_domain_id
+from ros_harness import Client, diagnostic_values, next_domain_id
 import torch
 
 from riskmonitor_bench.evaluation.ros_loop import compare_decisions, run_ros_closed_loop
 from riskmonitor_bench.sim import scenarios
 from riskmonitor_bench.sim.episode import FrameContext, FrameOutput, run_episode
 from riskmonitor_bench.resources import DEFAULT_CHECKPOINT, PLANNER_PATH
-from riskmonitor_bench.sim.planner import load_planner
+from riskmonitor_bench.sim.planner import bf16_round, load_planner
 from riskmonitor_bench.sim.policies import RiskMonitorPolicy
-from riskmonitor_bench.sim.ros_brake import FrameClock, node_process, RosBrakeSource
+from riskmonitor_bench.sim.ros_brake import (FrameClock, node_process, RosBrakeSource,
+                                             STATUS_TIMEOUT_S)
+from riskmonitor_ros import tokens
+from riskmonitor_ros.brake import brake_series, with_threshold
+from riskmonitor_ros.frame_scorer import RiskScorer
+from riskmonitor_ros.thresholds import checkpoint_threshold
 
 SCENE = 'stationary-2lane-obstacle-23'  # the risk crosses the default threshold: it brakes
 
@@ -74,24 +80,58 @@ def test_missing_node_is_a_clear_timeout_error():
         with pytest.raises(RuntimeError, match=r'no status .* within 0.5 s for frame 0 of run 0,'
                                                r' stamp 1700000000000000000 ns.*instead: nothing'):
             source(_frame(8), FrameContext(0, 0.0, 0.0, None))
-        assert time.monotonic() - start < 3.0
+        # it waited its own timeout_s, not the default STATUS_TIMEOUT_S (5 s)
+        assert 0.5 <= time.monotonic() - start < STATUS_TIMEOUT_S
         assert source.brakes == []
+
+
+def _expected_first_frame(frame):
+    """Return (risk, brake) of a drive's first frame: the checkpoint's model and brake policy."""
+    previous = torch.get_num_threads()
+    try:
+        scorer = RiskScorer(DEFAULT_CHECKPOINT, threads=1)  # the node's arithmetic (threads 1)
+        risk, _ = scorer.score(bf16_round(frame.plan_token), bf16_round(frame.motion_tokens))
+    finally:
+        torch.set_num_threads(previous)
+    settings = with_threshold(checkpoint_threshold(scorer.record))  # the node's max_f1
+    assert abs(risk - settings.threshold) > 0.05  # a clear decision, whatever the precision
+    return risk, brake_series([risk], [0.0], settings)[0]
+
+
+def _stale_after(statuses, stamp_ns=None):
+    """Return how many stale faults a status recorder holds (after the status of stamp_ns)."""
+    stamps = [tokens.stamp_to_ns(m.header.stamp) for _, m in statuses]
+    start = 0 if stamp_ns is None else (stamps.index(stamp_ns) + 1 if stamp_ns in stamps
+                                        else len(stamps))
+    return sum(diagnostic_values(m).get('fault') == 'stale' for _, m in statuses[start:])
 
 
 def test_stale_inside_a_run_and_invalid_tokens_are_errors():
     domain = next_domain_id()
+    risk, brake = _expected_first_frame(_frame(256))
     with node_process(DEFAULT_CHECKPOINT, domain, timeout_s=0.3) as node, \
             RosBrakeSource(domain, node=node) as source:
-        source.wait_for_node()
-        time.sleep(0.5)  # stale since start-up: harmless before a run's first frame
-        assert source(_frame(256), FrameContext(0, 0.0, 0.0, None)) in (True, False)
-        time.sleep(0.8)  # a pause inside the run longer than the node's timeout_s
-        with pytest.raises(RuntimeError, match=r'fault status instead of the status of frame 1 '
-                                               r'of run 0.*stale'):
-            source(_frame(256), FrameContext(1, 0.5, 0.0, None))
-        with pytest.raises(RuntimeError, match=r'fault status .* frame 0 of run 1.*invalid'):
-            source(_frame(8), FrameContext(0, 0.0, 0.0, None))  # d 8, the checkpoint's is 256
-        assert len(source.brakes) == 0  # the failed frames left no decision behind
+        # A second subscriber sees the node's statuses as they come; the source's own queue
+        # keeps them until it spins for a frame, and reads them before that frame's status.
+        observer = Client(domain, 'status_observer')
+        try:
+            statuses = observer.record(DiagnosticArray, source.status_topic)
+            source.wait_for_node()
+            # stale since start-up (0.3 s without a frame): harmless before a run's first frame
+            assert observer.spin_until(lambda: _stale_after(statuses) >= 2, 30)
+            assert source(_frame(256), FrameContext(0, 0.0, 0.0, None)) == brake
+            assert source.risks == [pytest.approx(risk, abs=1e-6)]  # ~/status: six decimals
+            # a pause inside the run longer than the node's timeout_s: it went stale again
+            first = source.stamps_ns[0]
+            assert observer.spin_until(lambda: _stale_after(statuses, first) >= 2, 30)
+            with pytest.raises(RuntimeError, match=r'fault status instead of the status of '
+                                                   r'frame 1 of run 0.*stale'):
+                source(_frame(256), FrameContext(1, 0.5, 0.0, None))
+            with pytest.raises(RuntimeError, match=r'fault status .* frame 0 of run 1.*invalid'):
+                source(_frame(8), FrameContext(0, 0.0, 0.0, None))  # d 8, the checkpoint's 256
+            assert len(source.brakes) == 0  # the failed frames left no decision behind
+        finally:
+            observer.close()
 
 
 def test_frame_clock_separates_runs_with_exact_stamps():

@@ -9,6 +9,7 @@ import pytest
 from ros_harness import (Client, controlled_checkpoint, motion_tokens, MOTION_TOPIC,
                          next_domain_id, PLAN_TOPIC, plan_token, publish_frame,
                          ros_env, stamp, start_node)
+from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import Image
 
 from riskmonitor_ros.watch_view import render, sparkline, WatchState
@@ -91,8 +92,9 @@ def running_node(tmp_path):
 def test_watch_shows_a_running_node_and_exits_after_its_duration(running_node):
     domain, client, plan_pub, motion_pub = running_node
     watch = _watch(domain, '--duration', '7')
+    # The watch process imports and starts in 4 to 7 s, more on a loaded machine.
     assert client.spin_until(lambda: client.node.count_subscribers('/riskmonitor/risk') > 0,
-                             10)
+                             60)
     # Frames at 10 Hz for 3 s: the watch sees them however late its subscriptions matched.
     for i in range(30):
         publish_frame(plan_pub, motion_pub, stamp(i), plan_token(True), motion_tokens(2, i))
@@ -110,11 +112,56 @@ def test_watch_shows_a_running_node_and_exits_after_its_duration(running_node):
 def test_watch_exits_cleanly_on_a_signal(running_node, sig):
     domain, client, *_ = running_node
     watch = _watch(domain)
-    deadline = time.monotonic() + 15
-    while time.monotonic() < deadline and client.node.count_subscribers('/diagnostics') < 1:
-        client.spin_for(0.1)
-    client.spin_for(1.5)
+    # Its signal handlers are in place before its subscriptions appear.
+    assert client.spin_until(lambda: client.node.count_subscribers('/diagnostics') > 0, 60)
+    client.spin_for(1.5)  # a snapshot or two into the pipe first
     watch.send_signal(sig)
     out, err = watch.communicate(timeout=10)
     assert watch.returncode == 0, err
     assert 'riskmonitor watch  /riskmonitor' in out and 'Traceback' not in err
+
+
+def _publish_until(client, plan_pub, motion_pub, done, timeout_s, first=0, period_s=0.1):
+    """Publish risky frames every period_s from frame `first` until done() or timeout_s; return
+    how many were published."""
+    deadline = time.monotonic() + timeout_s
+    i = first
+    while not done() and time.monotonic() < deadline:
+        publish_frame(plan_pub, motion_pub, stamp(i), plan_token(True), motion_tokens(2, i))
+        i += 1
+        client.spin_until(done, period_s)
+    return i - first
+
+
+def test_watch_once_prints_one_snapshot_of_a_scoring_node(running_node):
+    domain, client, plan_pub, motion_pub = running_node
+    statuses = client.record(DiagnosticArray, '/riskmonitor/status')
+    scored = _publish_until(client, plan_pub, motion_pub, lambda: len(statuses) >= 10, 30)
+    assert len(statuses) >= 10, f'{scored} frames published, {len(statuses)} scored'
+    watch = _watch(domain, '--once', '--duration', '30')
+    # The node keeps scoring, a frame a second (risk 0.993, over the threshold 0.5: it brakes),
+    # while the watch starts, matches and takes its snapshot: the node's diagnostics come at
+    # 1 Hz too, and the snapshot waits for a frame. --once ends it, not the duration.
+    _publish_until(client, plan_pub, motion_pub, lambda: watch.poll() is not None, 40, scored,
+                   period_s=1.0)
+    out, err = watch.communicate(timeout=10)
+    assert watch.returncode == 0, err
+    snapshots = out.strip().split('\n\n')
+    assert len(snapshots) == 1 and snapshots[0].startswith('riskmonitor watch  /riskmonitor'), out
+    assert 'risk      0.993   threshold 0.500' in out and 'members   0.993 0.993' in out, out
+    assert re.search(r'brake      BRAKE  for \d+\.\d s', out), out
+    assert 'health    OK  ok' in out and 'rejected  0 (none)' in out, out
+    assert int(re.search(r'frames (\d+)', out).group(1)) >= 10, out  # the node's count
+    assert '\x1b[' not in out and err == '', err  # a pipe: no colours; nothing went wrong
+
+
+def test_watch_once_without_a_node_exits_1_with_one_line():
+    domain = next_domain_id()  # nothing runs there
+    started = time.monotonic()
+    watch = _watch(domain, '--once', '--duration', '2')
+    out, err = watch.communicate(timeout=60)
+    assert watch.returncode == 1 and out == '', out
+    assert err.strip().splitlines() == [
+        'riskmonitor watch: error: no /diagnostics from /riskmonitor within 2 s (is it running, '
+        'on this ROS_DOMAIN_ID?)'], err
+    assert time.monotonic() - started >= 2.0  # it waited its --duration for the node

@@ -77,8 +77,31 @@ def test_bootstrap_resamples_whole_scenes():
     ci = bootstrap(lambda index: {'mean': x[index].mean()}, 100, groups, n_boot=500)
     assert ci['mean'] == (0.0, 1.0)
     index = resample_index(groups, np.random.default_rng(1))
-    assert index.size == 100 and set(np.unique(groups[index[:50]])) <= {0, 1}
-    assert len(set(groups[index[:50]])) == 1  # a drawn scene comes whole
+    assert index.size == 100 and len(set(groups[index[:50]])) == 1  # a drawn scene comes whole
+
+
+class _Draws:
+    """A stand-in for a numpy Generator whose integers() returns the draws it was given."""
+
+    def __init__(self, *draws):
+        self.draws = list(draws)
+
+    def integers(self, low, high, size):
+        draw = np.asarray(self.draws.pop(0))
+        assert draw.size == size and low <= draw.min() and draw.max() < high
+        return draw
+
+
+def test_resampled_index_is_the_drawn_scenes_frames_in_draw_order():
+    # Scenes 5, 7 and 9, their frames interleaved: scene 5 owns frames 0 and 2, scene 7 frames
+    # 1 and 4, scene 9 frame 3. Drawing scenes 9, 5, 9 gives their frames, in that order.
+    groups = np.array([5, 7, 5, 9, 7])
+    index = resample_index(groups, _Draws([2, 0, 2]))
+    np.testing.assert_array_equal(index, [3, 0, 2, 3])
+    # Two stages: inside each drawn scene its runs are drawn too (scene 5's runs 10 and 11).
+    runs = np.array([10, 20, 11, 30, 20])
+    index = resample_index(groups, _Draws([0, 1, 0], [1, 1], [0], [0, 0]), runs=runs)
+    np.testing.assert_array_equal(index, [2, 2, 1, 4, 0, 0])
 
 
 def test_bootstrap_skips_undefined_replicates_and_counts_them():

@@ -42,13 +42,17 @@ def test_bf16_casts_the_weights_once_and_stays_close_to_fp32():
     fp32 = RiskScorer(DEFAULT_CHECKPOINT, precision='fp32')
     bf16 = RiskScorer(DEFAULT_CHECKPOINT, precision='bf16')
     assert {p.dtype for p in bf16.model.parameters()} == {torch.bfloat16}
-    diffs = []
+    risk_diffs, member_diffs = [], []
     for plan, motion in frames(fp32.d, fp32.n_modes):
         (a, a_members), (b, b_members) = fp32.score(plan, motion), bf16.score(plan, motion)
         assert isinstance(b, float) and b_members.dtype == np.float64
-        diffs += [abs(a - b), *np.abs(a_members - b_members)]
-    assert max(diffs) < 5e-3  # bf16 keeps 8 bits of mantissa; the risks agree far closer
-    assert max(diffs) > 0  # and the precision did change the arithmetic
+        risk_diffs.append(abs(a - b))
+        member_diffs += list(np.abs(a_members - b_members))
+    # docs/design.md: with the bundled checkpoint bf16 risks stay within 1e-3 of fp32, a
+    # member's within 3e-3. Measured on these frames 3.4e-4 and 1.2e-3: asserted with margins
+    # of 1.5 and 1.7.
+    assert max(risk_diffs) <= 5e-4 and max(member_diffs) <= 2e-3, (risk_diffs, member_diffs)
+    assert max(risk_diffs) > 0  # and the precision did change the arithmetic
 
 
 def test_auto_resolves_and_a_bad_precision_is_refused(ckpt):

@@ -61,9 +61,14 @@ def test_folded_bf16_stays_close_and_is_bf16_throughout():
     tensors = [*folded.parameters(), *folded.buffers()]
     assert {t.dtype for t in tensors} == {torch.bfloat16}
     plan, motion, mask = _frames()
-    want, _ = predict_risk(model, plan, motion, mask)
-    got, _ = predict_risk(folded, plan.bfloat16(), motion.bfloat16(), mask)
-    assert float((got - want).abs().max()) < 2e-2
+    want, want_members = predict_risk(model, plan, motion, mask)
+    got, got_members = predict_risk(folded, plan.bfloat16(), motion.bfloat16(), mask)
+    # docs/design.md: weights this far from their initialisation drift further in bf16 than
+    # the bundled checkpoint's (1e-3). Measured on these frames 2.4e-3 for the ensemble risk
+    # and 6.0e-3 for a member's: asserted with margins of 1.7.
+    assert float((got - want).abs().max()) <= 4e-3
+    assert float((got_members - want_members).abs().max()) <= 1e-2
+    assert float((got - want).abs().max()) > 0  # bf16 did change the arithmetic
 
 
 def test_folding_copies_and_refuses_training():

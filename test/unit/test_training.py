@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from riskmonitor_ros.dataset import TokenDataset
-from riskmonitor_ros.model import ModelConfig
+from riskmonitor_ros.model import ModelConfig, predict_risk
 from riskmonitor_ros.training import score_dataset, train_ensemble, TrainSettings
 
 D, N_MODES = 16, 2
@@ -44,7 +44,21 @@ def test_bf16_stored_tokens_train_like_their_float32_values(precision):
     np.testing.assert_allclose(risks[0], risks[1], atol=1e-6)
 
 
-def test_scoring_a_model_folded_once_equals_folding_it_at_every_call(monkeypatch):
+def _frame_by_frame(model, data, index):
+    """Return (risk (F,), member risks (E, F)) of the trained module, one unpadded frame a call."""
+    risks, members = [], []
+    for i in index:
+        plan = torch.from_numpy(data.plan_token[i:i + 1])  # (1, d)
+        motion = torch.from_numpy(data.motion_tokens[data.offsets[i]:data.offsets[i + 1]])
+        motion = motion[None]  # (1, N_a, N_m, d)
+        risk, member = predict_risk(model, plan, motion,
+                                    torch.ones(motion.shape[:2], dtype=torch.bool))
+        risks.append(float(risk[0]))
+        members.append(member[:, 0].numpy())
+    return np.array(risks), np.array(members).T
+
+
+def test_scoring_is_the_trained_model_frame_by_frame_folded_once(monkeypatch):
     from riskmonitor_ros import training
     from riskmonitor_ros.inference import inference_model
 
@@ -52,14 +66,22 @@ def test_scoring_a_model_folded_once_equals_folding_it_at_every_call(monkeypatch
     data = _dataset(False)
     model, _ = train_ensemble(data, np.arange(len(data)), cfg,
                               TrainSettings(epochs=1, batch_size=8, precision='fp32'))
+    index = np.arange(3, len(data), 2)  # a subset, in batches of 8 padded to their agent counts
+    assert 0 in data.n_agents()[index] and 3 in data.n_agents()[index]
+    want, want_members = _frame_by_frame(model, data, index)
+    assert np.ptp(want) > 1e-3 and np.ptp(want_members[0] - want_members[1]) > 1e-3
+    # Folding and padding change the arithmetic only by float rounding (docs/design.md: 1e-6)
+    risk, members = score_dataset(model, data, index, batch_size=8)
+    np.testing.assert_allclose(risk, want, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(members, want_members, rtol=0, atol=1e-6)
+
     folded = inference_model(model, 'fp32')
     assert type(folded) is not type(model)
-    risk, members = score_dataset(model, data)
 
     def no_second_fold(*args):
         raise AssertionError('a prepared model was folded again')
 
     monkeypatch.setattr(training, 'inference_model', no_second_fold)
-    risk_prepared, members_prepared = training.score_folded(folded, data)
-    np.testing.assert_array_equal(risk, risk_prepared)
-    np.testing.assert_array_equal(members, members_prepared)
+    risk, members = training.score_folded(folded, data, index, batch_size=8)
+    np.testing.assert_allclose(risk, want, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(members, want_members, rtol=0, atol=1e-6)
