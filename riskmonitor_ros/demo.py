@@ -22,6 +22,7 @@ from riskmonitor_ros.node_process import NodeProcess
 from riskmonitor_ros.ros_context import pick_domain, ros_session
 
 QUEUE_DEPTH = 200  # deep queues: the demo wants every frame scored, even on a busy machine
+STATUS_QUEUE_DEPTH = 1000
 # Largest risk difference between the node (one frame a pass, its ~/status risk to six
 # decimals) and offline scoring (batches of 64, zero-padded) that counts as agreement: the same
 # folded model, so only the decimals and the rounding of GEMMs of other shapes differ. On the
@@ -56,9 +57,10 @@ class _Collector:
             self.frames[(self.current, stamp)] = values
 
     def wait_for_counters(self, frames, timeout_s):
-        """Wait until the node's /diagnostics count `frames` scored frames, or timeout_s."""
+        """Wait until the node's /diagnostics count `frames` or more scored frames (timeout_s)."""
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline and self.node_counters.get('frames') != str(frames):
+        while (time.monotonic() < deadline
+               and int(self.node_counters.get('frames', 0)) < frames):
             time.sleep(0.05)
 
     def wait_for(self, bag_index, count, timeout_s):
@@ -100,7 +102,9 @@ def _play(paths, reference, node_proc, rate, progress):
 
     node = Node('riskmonitor_demo')
     collector = _Collector()
-    node.create_subscription(DiagnosticArray, STATUS_TOPIC, collector.on_status, 100)
+    # Deep: on a busy machine this process may fall behind the node's statuses for a while.
+    node.create_subscription(DiagnosticArray, STATUS_TOPIC, collector.on_status,
+                             STATUS_QUEUE_DEPTH)
     node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, collector.on_diagnostics, 10)
     player = Player(node, PlaySettings(rate=rate, qos_overrides={
         t: {'depth': QUEUE_DEPTH} for t in (bag.PLAN_TOKEN_TOPIC, bag.MOTION_TOKENS_TOPIC)}))
@@ -119,12 +123,16 @@ def _play(paths, reference, node_proc, rate, progress):
         total = sum(sum(i.message_counts.values()) for i in infos)
         with tqdm(total=total, unit='msg', desc='replay', disable=not progress) as bar:
             # One bag at a time: bags may reuse stamps, and a frame is known by its stamp.
+            scored = 0  # frames of the bags played so far
             for i, (path, ref) in enumerate(zip(paths, reference)):
                 collector.current = i
                 player.play([path], bar)
+                scored += ref.stamp_ns.size
+                # The node's own count first, so that no late status of this bag is taken
+                # for the next one's; then this bag's statuses here.
+                collector.wait_for_counters(scored, timeout_s=30)
                 collector.wait_for(i, ref.stamp_ns.size, timeout_s=10)
                 _check_alive(node_proc)
-        collector.wait_for_counters(len(collector.frames), timeout_s=2.5)
     finally:
         player.stop()
         executor.shutdown()
