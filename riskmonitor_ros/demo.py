@@ -23,13 +23,14 @@ from riskmonitor_ros.ros_context import pick_domain, ros_session
 
 QUEUE_DEPTH = 200  # deep queues: the demo wants every frame scored, even on a busy machine
 STATUS_QUEUE_DEPTH = 1000
-# Largest risk difference between the node (one frame a pass, its ~/status risk to six
-# decimals) and offline scoring (batches of 64, zero-padded) that counts as agreement: the same
-# folded model, so only the decimals and the rounding of GEMMs of other shapes differ. On the
-# sample bags' 778 frames: 5.7e-7 in fp32 and 5.3e-7 in emulated bf16 (a CPU without native
-# bf16), 5e-7 of it the decimals. Native bf16 kernels chosen by shape can round an activation
-# one bf16 step the other way: 2e-4 on one of 663 frames when that was measured (not folded).
-RISK_TOLERANCE = {'fp32': 1e-6, 'bf16': 5e-4}
+# Largest risk difference between the node (one frame a pass, its ~/status risk exact to
+# float32) and offline scoring (batches of 64, zero-padded) that counts as agreement: the same
+# folded and calibrated model, so only the rounding of GEMMs of other shapes differs. With the
+# bundled checkpoint on the sample bags' 778 frames: 7.2e-7 in fp32, 1.8e-7 in emulated bf16
+# (a CPU without native bf16). Native bf16 kernels chosen by shape can round an activation one
+# bf16 step the other way (2e-4 on one of 663 frames, measured before folding and calibration),
+# and the calibration map's steepest segment can multiply that a few times.
+RISK_TOLERANCE = {'fp32': 1e-6, 'bf16': 2e-3}
 STATUS_TOPIC, DIAGNOSTICS_TOPIC = '/riskmonitor/status', '/diagnostics'
 
 

@@ -59,9 +59,9 @@ def declare_parameters(node, load_scorer):
                                     'bundled with the package', True))
     declare('device', 'cpu', _text('torch device: cpu or cuda', True))
     declare('threads', 0, _int('torch CPU threads, 0 = torch default', 0, 64, True))
-    declare('precision', 'auto', _text('bf16, fp32 or auto (bf16 where the CPU or GPU has native '
-                                       'bf16; there it is faster, risks within 2e-3 of fp32)',
-                                       True))  # RiskScorer refuses other values
+    declare('precision', 'auto', _text(
+        'bf16, fp32 or auto (bf16 where the CPU or GPU has native bf16; there it is faster; '
+        'bundled checkpoint: risks within 6e-3 of fp32)', True))  # RiskScorer refuses other values
     scorer = load_scorer(p.checkpoint or str(DEFAULT_CHECKPOINT), p.device, p.threads,
                          p.precision)
     declare('threshold_mode', 'max_f1', _text(

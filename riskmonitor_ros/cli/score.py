@@ -61,7 +61,7 @@ def add_arguments(parser):
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
     parser.add_argument('--precision', choices=inference.PRECISIONS, default='auto',
                         help='auto = bf16 where the CPU has native bf16, else fp32, as the '
-                             'node\'s precision parameter (bf16 risks within ~1e-3 of fp32)')
+                             'node\'s precision parameter (bf16 risks within about 6e-3 of fp32)')
     parser.add_argument('--batch-size', type=argtypes.positive_int, default=64,
                         help='frames per forward pass')
     parser.add_argument('--threads', type=int, default=0,

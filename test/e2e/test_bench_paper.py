@@ -7,6 +7,7 @@ from ros_harness import next_domain_id, ros_env
 
 METHODS = {'RiskMonitor', 'LP-FCN', 'RBD', 'RBD (all modes)', 'GMM', 'MC Dropout'}
 POLICIES = {'planner', 'corridor', 'riskmonitor', 'oracle'}
+MODE_POLICIES = {'riskmonitor[false_alarm]', 'riskmonitor[miss]'}
 
 
 def test_quick_paper_benchmark_end_to_end(tmp_path):
@@ -30,10 +31,11 @@ def test_quick_paper_benchmark_end_to_end(tmp_path):
             assert 'ece' in entry
     assert {'stationary', 'frontal', 'side', 'average'} <= set(results['closed_loop'])
     for by_policy in results['closed_loop'].values():
-        assert set(by_policy) == POLICIES
+        # The four policies, and a RiskMonitor row per threshold mode its validation supports.
+        assert POLICIES <= set(by_policy) <= POLICIES | MODE_POLICIES
         for entry in by_policy.values():
             assert 0.0 <= entry['collision_rate'] <= 1.0 and 0.0 <= entry['ncap_score'] <= 5.0
-    assert set(results['false_brake_rate']) == POLICIES
+    assert POLICIES <= set(results['false_brake_rate']) <= POLICIES | MODE_POLICIES
     assert results['false_brake_rate']['planner'] == 0.0  # the planner alone never brakes
     # The balanced critical test set meets the integer program's share.
     critical = results['data']['test_critical']
@@ -44,8 +46,21 @@ def test_quick_paper_benchmark_end_to_end(tmp_path):
     assert ros['frames'] > 0 and ros['brake_decisions_differ'] == 0
     assert set(results['ablations']) == {'ensemble_size', 'mixup_alpha', 'decoder_layers',
                                          'inputs'}
+    # The actionable stage: calibration per set and method, every threshold mode, the shift.
+    actionable = results['actionable']
+    for set_name in ('nominal', 'critical'):
+        assert set(actionable['calibration'][set_name]) == {'RiskMonitor', 'LP-FCN'}
+        for row in actionable['calibration'][set_name].values():
+            assert row['map'] in ('identity', 'temperature', 'platt', 'isotonic')
+            for key in ('ece10_before', 'ece10_after', 'ece15_before', 'ece15_after'):
+                assert 0.0 <= row[key] <= 1.0
+    assert set(actionable['threshold_modes']) == {'max_f1', 'false_alarm', 'miss'}
+    assert 0.0 <= actionable['threshold_modes']['max_f1']['threshold'] <= 1.0
+    assert actionable['shift']['held_out_kind'] == 'side'
+    assert actionable['shift']['held_out_frames'] > 0
     report = (out / 'report.md').read_text()
     assert '| RiskMonitor |' in report and 'Closed loop' in report
+    assert '## Calibration' in report and '## Threshold modes' in report
     for plot in ('pr_curves_nominal', 'pr_curves_critical', 'closed_loop_collision_rate',
                  'ablations'):
         assert (out / 'plots' / f'{plot}.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'

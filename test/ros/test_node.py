@@ -116,6 +116,16 @@ def test_scores_paired_frames_like_the_offline_scorer(rig_factory, tmp_path, pre
     assert len([b for _, b in rig.brake]) == len(frames)
 
 
+def _node_and_offline_brakes(rig, pattern, settings):
+    """Publish frames 0.1 s apart, risky or not by pattern; return (node's, offline) brakes."""
+    for i, risky in enumerate(pattern):
+        rig.frame(i, plan_token(risky), motion_tokens(1))
+    rig.wait_frames(len(pattern))
+    brakes = [diagnostic_values(m)['brake'] == 'true' for m in rig.frame_statuses()]
+    risks = [m.data for _, m in rig.risk]
+    return brakes, brake_series(risks, [i * 0.1 for i in range(len(pattern))], settings)
+
+
 def test_brake_engages_and_releases_as_the_policy_says(rig_factory):
     rig = rig_factory(engage_frames=2, min_hold_s=0.0, hysteresis=0.2, timeout_s=30.0)
     pattern = [0, 1, 0, 1, 1, 1, 0, 0, 1, 0]
@@ -135,13 +145,8 @@ def test_brake_engages_and_releases_as_the_policy_says(rig_factory):
 def test_brake_hold_runs_on_frame_stamps_like_offline_scoring(rig_factory):
     rig = rig_factory(min_hold_s=0.5, hysteresis=0.0, timeout_s=30.0)
     pattern = [1, 0, 0, 0, 0, 0, 0, 0]  # frames 0.1 s apart, published as fast as possible
-    for i, risky in enumerate(pattern):
-        rig.frame(i, plan_token(risky), motion_tokens(1))
-    rig.wait_frames(len(pattern))
-    brakes = [diagnostic_values(m)['brake'] == 'true' for m in rig.frame_statuses()]
-    risks = [m.data for _, m in rig.risk]
-    offline = brake_series(risks, [i * 0.1 for i in range(len(pattern))],
-                           BrakeSettings(0.5, 0.0, engage_frames=1, min_hold_s=0.5))
+    brakes, offline = _node_and_offline_brakes(
+        rig, pattern, BrakeSettings(0.5, 0.0, engage_frames=1, min_hold_s=0.5))
     assert brakes == offline == [True] * 5 + [False] * 3  # held for 0.5 s of stamp time
 
 
@@ -313,13 +318,7 @@ def test_runtime_parameter_changes_are_validated_and_take_effect(rig_factory):
 
 def test_disable_and_enable_at_runtime(rig_factory):
     rig = rig_factory(timeout_s=0.5)
-    client = rig.client.node.create_client(SetBool, f'{NODE}/enable')
-    assert client.wait_for_service(timeout_sec=10)
-
-    def call(flag):
-        future = client.call_async(SetBool.Request(data=flag))
-        assert rig.client.spin_until(future.done, 10)
-        return future.result()
+    call = _enable_caller(rig)
     assert call(False).success
     disabled_s = time.monotonic()
     assert rig.client.spin_until(lambda: rig.brake and rig.brake[-1][1].data is False, 5)
@@ -536,13 +535,8 @@ def test_runtime_engage_frames_and_min_hold_s_take_effect(rig_factory):
     assert _set(rig, engage_frames=2) == [True]
     assert _set(rig, min_hold_s=0.25) == [True]
     pattern = [1, 1, 0, 0, 0, 0]
-    for i, risky in enumerate(pattern):
-        rig.frame(i, plan_token(risky), motion_tokens(1))
-    rig.wait_frames(len(pattern))
-    brakes = [diagnostic_values(m)['brake'] == 'true' for m in rig.frame_statuses()]
-    risks = [m.data for _, m in rig.risk]
-    offline = brake_series(risks, [i * 0.1 for i in range(len(pattern))],
-                           BrakeSettings(0.5, 0.1, engage_frames=2, min_hold_s=0.25))
+    brakes, offline = _node_and_offline_brakes(
+        rig, pattern, BrakeSettings(0.5, 0.1, engage_frames=2, min_hold_s=0.25))
     # Engaged at the second risky frame, held 0.25 s of stamps; before the change the first
     # frame would brake and the third release.
     assert brakes == offline == [False, True, True, True, False, False]

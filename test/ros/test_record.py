@@ -8,7 +8,7 @@ import subprocess
 import sys
 import time
 
-from cli_session import PERIOD_NS, Session, T0, TOKEN_TOPICS
+from cli_session import PERIOD_NS, T0, TOKEN_TOPICS
 from mcap.reader import make_reader
 from mcap.records import Chunk
 from mcap.stream_reader import StreamReader
@@ -23,12 +23,6 @@ import yaml
 
 from riskmonitor_ros import bag, synthetic, tokens
 from riskmonitor_ros.checkpoint import read_checkpoint_info
-
-
-@pytest.fixture
-def session():
-    with Session() as s:
-        yield s
 
 
 def _image(rows, stamp_ns):

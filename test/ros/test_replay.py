@@ -3,7 +3,7 @@ import subprocess
 import sys
 import time
 
-from cli_session import FRAMES, PERIOD_NS, Session, stamp_of, T0, TOKEN_TOPICS, WAIT, write_bag
+from cli_session import FRAMES, PERIOD_NS, stamp_of, T0, TOKEN_TOPICS, WAIT, write_bag
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -14,17 +14,6 @@ from sensor_msgs.msg import Image
 import yaml
 
 from riskmonitor_ros import bag, tokens
-
-
-@pytest.fixture
-def token_bag(tmp_path):
-    return write_bag(tmp_path / 'tokens')
-
-
-@pytest.fixture
-def session():
-    with Session() as s:
-        yield s
 
 
 def _offers(session, topic):

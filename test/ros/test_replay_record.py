@@ -1,8 +1,7 @@
 """`riskmonitor replay` and `riskmonitor record` as separate processes over real Fast DDS."""
 import signal
 
-from cli_session import (FRAMES, PERIOD_NS, Session, stamp_of, T0, TOKEN_TOPICS, WAIT,
-                         WAIT_ALL, write_bag)
+from cli_session import FRAMES, PERIOD_NS, stamp_of, T0, TOKEN_TOPICS, WAIT, WAIT_ALL, write_bag
 import numpy as np
 import pytest
 from rclpy.duration import Duration
@@ -14,17 +13,6 @@ import yaml
 
 from riskmonitor_ros import bag, tokens
 from riskmonitor_ros.record import offered_qos
-
-
-@pytest.fixture
-def token_bag(tmp_path):
-    return write_bag(tmp_path / 'tokens')
-
-
-@pytest.fixture
-def session():
-    with Session() as s:
-        yield s
 
 
 def test_replay_publishes_the_recorded_bytes_with_the_recorded_timing(session, token_bag):

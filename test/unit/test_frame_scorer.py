@@ -48,10 +48,9 @@ def test_bf16_casts_the_weights_once_and_stays_close_to_fp32():
         assert isinstance(b, float) and b_members.dtype == np.float64
         risk_diffs.append(abs(a - b))
         member_diffs += list(np.abs(a_members - b_members))
-    # docs/design.md: with the bundled checkpoint bf16 risks stay within 1e-3 of fp32, a
-    # member's within 3e-3. Measured on these frames 3.4e-4 and 1.2e-3: asserted with margins
-    # of 1.5 and 1.7.
-    assert max(risk_diffs) <= 5e-4 and max(member_diffs) <= 2e-3, (risk_diffs, member_diffs)
+    # docs/design.md: with the bundled (calibrated) checkpoint bf16 risks stay within 6e-3 of
+    # fp32, a member's within 1e-2 (5.2e-3 and 9.5e-3 at most on the sample bags).
+    assert max(risk_diffs) <= 6e-3 and max(member_diffs) <= 1e-2, (risk_diffs, member_diffs)
     assert max(risk_diffs) > 0  # and the precision did change the arithmetic
 
 
