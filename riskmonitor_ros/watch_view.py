@@ -90,6 +90,11 @@ def _number(values, key, fmt='{:.1f}', missing='-'):
         return missing
 
 
+def probability(value):
+    """Return a calibrated risk readably: three decimals, or two digits under 0.001."""
+    return f'{value:.3f}' if value >= 0.001 or value == 0 else f'{value:.1e}'
+
+
 def _duration(values, key):
     """Return a millisecond value as ms, or as s or days when large (a replayed bag's age)."""
     try:
@@ -118,7 +123,7 @@ def render(state, now_s, colour=False, clock=None):
         risk = state.risks[-1]
         level = float(threshold) if threshold else 0.5
         hue = 'red' if risk >= level else 'yellow' if risk >= 0.8 * level else 'green'
-        lines.append(f'risk      {c(f"{risk:.3f}", hue)}   threshold {threshold or "-"}')
+        lines.append(f'risk      {c(probability(risk), hue)}   threshold {threshold or "-"}')
         lines.append(f'history   {sparkline(state.risks)}  last {len(state.risks)} frames')
     else:
         lines.append(f'risk      {c("no frame yet", "dim")}   threshold {threshold or "-"}')
@@ -126,7 +131,12 @@ def render(state, now_s, colour=False, clock=None):
     members = sorted((k for k in frame if k.startswith('member_') and k.endswith('_risk')),
                      key=lambda k: int(k.split('_')[1]) if k.split('_')[1].isdigit() else 0)
     if members:
-        lines.append('members   ' + ' '.join(_number(frame, k, '{:.3f}') for k in members))
+        lines.append('members   ' + ' '.join(probability(float(frame[k])) for k in members))
+    if 'shift_score' in frame:
+        shifted = frame.get('shifted') == 'true'
+        lines.append(f'shift     {_number(frame, "shift_score", "{:.2f}")}   '
+                     + (c('tokens unlike the training frames', 'yellow') if shifted
+                        else 'like the training frames'))
     if state.brake is None:
         brake = c('unknown', 'dim')
     elif state.brake:

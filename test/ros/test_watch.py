@@ -47,6 +47,21 @@ def test_render_shows_risk_history_brake_level_and_counters():
     assert '\x1b[31mERROR\x1b[0m' in coloured and '\x1b[31m0.986\x1b[0m' in coloured
 
 
+def test_render_shows_small_calibrated_risks_and_the_shift_warning():
+    state = WatchState('/riskmonitor', started_s=0.0)
+    state.on_risk(3.2e-5, 1.0)
+    state.on_status(0, 'clear', {'risk': '3.2e-05', 'member_0_risk': '2e-05',
+                                 'member_1_risk': '0.0125', 'brake': 'false',
+                                 'threshold': '0.339', 'shift_score': '7.5',
+                                 'shifted': 'true'}, 1.0)
+    text = '\n'.join(render(state, 1.5))
+    assert 'risk      3.2e-05   threshold 0.339' in text  # not 0.000
+    assert 'members   2.0e-05 0.013' in text
+    assert 'shift     7.50   tokens unlike the training frames' in text
+    state.on_status(0, 'clear', {'risk': '0.2', 'shift_score': '0.9', 'shifted': 'false'}, 2.0)
+    assert 'shift     0.90   like the training frames' in '\n'.join(render(state, 2.5))
+
+
 def test_render_before_anything_arrived_and_after_a_fault():
     state = WatchState('/rm')
     text = '\n'.join(render(state, state.started_s + 3))
