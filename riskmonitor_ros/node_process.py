@@ -52,6 +52,7 @@ class NodeProcess:
         argv += ros_args(params, remaps, extra_args)
         self.log_path = log_path
         self._log = open(log_path, 'w+') if log_path else tempfile.TemporaryFile('w+')
+        self._final_log = None  # what the process printed, kept when stop() closes the file
         self.proc = subprocess.Popen(argv, env=ros_env(domain_id), stdout=self._log,
                                      stderr=subprocess.STDOUT)
 
@@ -65,7 +66,9 @@ class NodeProcess:
         return self.proc.poll()
 
     def log(self):
-        """Return what the process printed so far."""
+        """Return what the process printed so far (also after stop())."""
+        if self._final_log is not None:
+            return self._final_log
         self._log.flush()
         self._log.seek(0)
         text = self._log.read()
@@ -76,7 +79,7 @@ class NodeProcess:
         """Return the last lines the process printed."""
         return ''.join(self.log().splitlines(keepends=True)[-lines:])
 
-    def stop(self, timeout_s=10.0):
+    def stop(self, timeout_s=20.0):
         """Stop the process with SIGINT, kill it if it hangs; return its exit code."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
@@ -85,7 +88,10 @@ class NodeProcess:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
-        if not self._log.closed:
+        if self._final_log is None:
+            self._final_log = self.log()
+            if self.proc.returncode == -signal.SIGKILL:
+                self._final_log += f'\n[killed: no exit {timeout_s} s after SIGINT]\n'
             self._log.close()
         return self.proc.returncode
 
