@@ -12,6 +12,7 @@ from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image
@@ -26,6 +27,8 @@ from riskmonitor_ros.node_params import declare_parameters, FAULT_ACTIONS, RUNTI
 from riskmonitor_ros.pairing import FramePairer, MOTION, PLAN
 from riskmonitor_ros.frame_scorer import RiskScorer
 from riskmonitor_ros import status as status_msgs
+
+RCLError = rclpy_implementation.RCLError  # as rclpy's own modules name it
 
 
 class RiskMonitorNode(Node):
@@ -195,6 +198,12 @@ def spin(node):
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # Ctrl-C shuts the context down from the signal handler: a callback that was publishing
+        # then (the stale watchdog) fails with "publisher's context is invalid". A stop, not
+        # a failure; any other RCLError, while the context is still up, is one.
+        if rclpy.ok(context=node.context):
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
