@@ -62,10 +62,10 @@ def _train_and_validate(train_data, train_idx, val_data, val_idx, cfg, recipe, d
                         progress):
     model, log = training.train_ensemble(train_data, train_idx, cfg, recipe.settings, device,
                                          progress=progress)
-    risks, _ = training.score_dataset(model, val_data, val_idx, device=device)
+    risks, members = training.score_dataset(model, val_data, val_idx, device=device)
     labels = val_data.labels[val_idx]
     report = metrics.classification_report(labels, risks) if val_idx.size else {}
-    return model, log, labels, risks, report
+    return model, log, labels, members, report
 
 
 def fit(train_data, train_idx, val_data, val_idx, recipe, device='cpu', progress=True,
@@ -91,11 +91,12 @@ def fit(train_data, train_idx, val_data, val_idx, recipe, device='cpu', progress
         n_members = max(selection, key=selection.get)
     else:
         n_members = int(recipe.ensemble)
-    model, train_log, labels, _, raw_report = _train_and_validate(
+    model, train_log, labels, raw_members, raw_report = _train_and_validate(
         train_data, train_idx, val_data, val_idx, recipe.config(train_data, n_members), recipe,
         device, progress)
-    model.calibration = fit_calibration(model, train_log, n_pos, train_idx.size - n_pos,
-                                        val_data, val_idx, recipe.settings.seed, device)
+    model.calibration = fit_calibration(train_log, n_pos, train_idx.size - n_pos, raw_members,
+                                        labels, val_data.sequence[val_idx],
+                                        recipe.settings.seed)
     risks, _ = training.score_dataset(model, val_data, val_idx, device=device)
     report = metrics.classification_report(labels, risks) if val_idx.size else {}
     if raw_report:
@@ -108,15 +109,16 @@ def fit(train_data, train_idx, val_data, val_idx, recipe, device='cpu', progress
                   selection, record, shift_model)
 
 
-def fit_calibration(model, train_log, n_pos, n_neg, val_data, val_idx, seed=0, device='cpu'):
-    """Return the Calibration of a trained ensemble: prior shift, then a map fitted on val."""
+def fit_calibration(train_log, n_pos, n_neg, val_members, val_labels, val_sequence, seed=0):
+    """Return the Calibration of a trained ensemble: prior shift, then a map fitted on val.
+
+    val_members: the raw member risks (E, F) of the validation frames.
+    """
     shift = calibration.prior_shift(n_pos, n_neg, train_log['subset_sizes'],
                                     train_log['focal_alpha'])
-    if not val_idx.size:
+    if not len(val_labels):
         return calibration.Calibration(shift)
-    _, members = training.score_dataset(model, val_data, val_idx, device=device)
-    return calibration.fit_calibration(members, val_data.labels[val_idx], shift,
-                                       val_data.sequence[val_idx], seed)
+    return calibration.fit_calibration(val_members, val_labels, shift, val_sequence, seed)
 
 
 def record(fitted, data, train_idx, val_idx, recipe, extra=None):

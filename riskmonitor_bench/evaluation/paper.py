@@ -194,8 +194,9 @@ class EnsembleMethod:
         self.scoring_model = inference_model(model, 'fp32')
 
     def fit(self, val):
-        """Choose the brake threshold: max F1 on the validation frames."""
-        self.threshold = thresholds.max_f1_threshold(val.labels, self.score(val))
+        """Choose the brake threshold: max F1 on validation (the recipe did, if it fitted)."""
+        if self.fitted is None:
+            self.threshold = thresholds.max_f1_threshold(val.labels, self.score(val))
 
     def score(self, frames_):
         """Return the ensemble risk of every frame."""
