@@ -2,6 +2,12 @@
 
 Plain numpy, no ROS and no torch. Ties in the scores are handled the way scikit-learn does
 (one operating point per distinct score), which the tests cross-check.
+
+Pr@recall X has two readings. The paper's (`precision_at_recall_threshold`, the report's
+'prXX') is the precision at the highest threshold whose recall reaches X: the operating point
+a monitor tuned to catch X of the collisions runs at. It is not monotone in X. The interpolated
+one (`precision_at_recall`, the report's 'prXX_interp') is the best precision at any recall of
+at least X, as in interpolated PR curves; it never rises with X.
 """
 import numpy as np
 
@@ -61,13 +67,25 @@ def average_precision(labels, scores):
     return float(np.sum(np.diff(np.r_[0.0, recall]) * precision))
 
 
-def precision_at_recall(labels, scores, recall_level):
-    """Return the best precision among operating points whose recall reaches `recall_level`."""
+def _reaches(recall, recall_level):
+    """Return which operating points' recall reaches `recall_level`."""
     if not 0.0 < recall_level <= 1.0:
         raise ValueError(f'recall level must be in (0, 1], got {recall_level}')
-    precision, recall, _ = pr_curve(labels, scores)
     # A float tolerance so that recall 0.7 is reached by 7 of 10 positives.
-    return float(precision[recall >= recall_level - 1e-12].max())
+    return recall >= recall_level - 1e-12
+
+
+def precision_at_recall(labels, scores, recall_level):
+    """Return the interpolated Pr@recall: the best precision at any recall >= `recall_level`."""
+    precision, recall, _ = pr_curve(labels, scores)
+    return float(precision[_reaches(recall, recall_level)].max())
+
+
+def precision_at_recall_threshold(labels, scores, recall_level):
+    """Return the paper's Pr@recall: the precision at the highest threshold reaching the recall."""
+    precision, recall, _ = pr_curve(labels, scores)
+    # Recall never falls as the threshold drops, and the lowest threshold has recall 1.
+    return float(precision[np.argmax(_reaches(recall, recall_level))])
 
 
 def expected_calibration_error(labels, scores, n_bins=10):
@@ -109,7 +127,13 @@ def f1_threshold(labels, scores):
 
 
 def classification_report(labels, scores):
-    """Return the paper's metrics as a dict of floats (fractions, not percent)."""
+    """Return the paper's metrics as a dict of floats (fractions, not percent).
+
+    'pr30' .. 'pr100' are the paper's Pr@recall (at the highest threshold reaching the recall),
+    'pr30_interp' .. 'pr70_interp' the interpolated one. Both readings agree at recall 1 (the
+    highest threshold with full recall has the fewest false positives), so there is no
+    'pr100_interp'. AUROC, AP, Pr@recall and 'recall_at_fpr5' need both classes.
+    """
     labels, scores = _check(labels, scores)
     report = {
         'frames': int(labels.size),
@@ -122,6 +146,9 @@ def classification_report(labels, scores):
         report['auroc'] = auroc(labels, scores)
         report['ap'] = average_precision(labels, scores)
         for level in RECALL_LEVELS:
-            report[f'pr{round(level * 100)}'] = precision_at_recall(labels, scores, level)
+            key = f'pr{round(level * 100)}'
+            report[key] = precision_at_recall_threshold(labels, scores, level)
+            if level < 1.0:
+                report[f'{key}_interp'] = precision_at_recall(labels, scores, level)
         report['recall_at_fpr5'] = recall_at_false_alarm_rate(labels, scores, 0.05)
     return report
