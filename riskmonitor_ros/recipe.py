@@ -71,6 +71,9 @@ def _train_and_validate(train_data, train_idx, val_data, val_idx, cfg, recipe, d
 def fit(train_data, train_idx, val_data, val_idx, recipe, device='cpu', progress=True,
         log=print):
     """Train the recipe's ensemble on train frames, choose its threshold on val; return Fitted."""
+    if recipe.settings.objective != 'classification':  # a node checkpoint holds a classifier
+        raise RecipeError(f'objective {recipe.settings.objective!r} makes no checkpoint: use '
+                          'training.train_ensemble and training.score_regression')
     train_idx, val_idx = np.asarray(train_idx), np.asarray(val_idx)
     n_pos = int(train_data.labels[train_idx].sum())
     if n_pos == 0:

@@ -10,14 +10,18 @@ import math
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from tqdm import tqdm
 
 from riskmonitor_ros.imbalance import (draw_mixup, focal_loss, member_subsets, mix,
                                        subset_focal_alpha)
 from riskmonitor_ros.inference import inference_model, PRECISIONS, resolve_precision
-from riskmonitor_ros.model import build_model, predict_risk
+from riskmonitor_ros.model import broadcast_members, build_model, predict_risk
 
 ENSEMBLE_CANDIDATES = (1, 2, 3, 4, 6, 12)  # the sizes of the paper's bagging ablation
+# 'classification': focal loss on collision_loss > 0 (the paper's RiskMonitor); 'regression':
+# L2 on log(1 + collision_loss), the prior loss-prediction objective the paper argues against.
+OBJECTIVES = ('classification', 'regression')
 
 
 @dataclass
@@ -32,6 +36,7 @@ class TrainSettings:
     mixup_alpha: float = 1.0  # Beta(alpha_m, alpha_m); best on NeuroNCAP, 0 disables mixup
     seed: int = 0
     precision: str = 'auto'  # 'bf16' autocast, 'fp32', or 'auto' (bf16 where the CPU has it)
+    objective: str = 'classification'  # one of OBJECTIVES; only classification makes checkpoints
 
     def __post_init__(self):
         if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0:
@@ -40,6 +45,8 @@ class TrainSettings:
             raise ValueError(f'focal alpha must be in (0, 1), got {self.focal_alpha}')
         if self.precision not in PRECISIONS:
             raise ValueError(f'precision must be auto, bf16 or fp32, got {self.precision!r}')
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f'objective must be one of {OBJECTIVES}, got {self.objective!r}')
 
     def to_dict(self):
         """Return the settings as a JSON-ready dict."""
@@ -61,11 +68,28 @@ def stacked_batch(dataset, member_indices, device):
     return tuple(t.reshape(e, b, *t.shape[1:]).to(device) for t in parts)
 
 
+def regression_target(dataset, member_indices, device):
+    """Return log(1 + collision loss) of member-stacked frames, (E, B) float32."""
+    return torch.from_numpy(np.log1p(dataset.collision_loss[np.stack(member_indices)])).to(device)
+
+
+def objective_loss(settings, output, target, alpha):
+    """Return the mean over E*B of the settings' objective on member outputs (E, B)."""
+    if settings.objective == 'regression':
+        return F.mse_loss(output, target)
+    return focal_loss(output, target, alpha, settings.focal_gamma)
+
+
 def train_ensemble(dataset, train_index, cfg, settings, device='cpu', progress=True):
     """Return a trained ensemble (eval mode) and a log of per-epoch mean losses."""
     rng = np.random.default_rng(settings.seed)
     torch.manual_seed(settings.seed)
     labels = dataset.labels[train_index]
+    if settings.objective == 'regression':
+        losses = dataset.collision_loss[train_index]
+        if not (np.isfinite(losses) & (losses >= 0)).all():
+            raise ValueError('regression needs a finite, non-negative collision loss on every '
+                             'training frame (unlabelled frames hold NaN)')
     subsets = [train_index[s] for s in member_subsets(labels, cfg.n_members, rng)]
     n_pos = int(labels.sum())
     if settings.focal_alpha is not None:
@@ -90,17 +114,21 @@ def train_ensemble(dataset, train_index, cfg, settings, device='cpu', progress=T
             chunk = slice(step * settings.batch_size, (step + 1) * settings.batch_size)
             plan, motion, mask, target = stacked_batch(dataset, [o[chunk] for o in orders],
                                                        device)
+            if settings.objective == 'regression':
+                target = regression_target(dataset, [o[chunk] for o in orders], device)
             if precision == 'fp32':  # tokens stored as bf16 (load_dataset(bf16=True)) widen
                 motion = motion.float()
             mixing = None
+            # Regression mixes its targets with the same lambda and partners as the labels:
+            # the model is trained on the line between two frames either way.
             if settings.mixup_alpha > 0:
                 mixing = draw_mixup(cfg.n_members, target.shape[1], settings.mixup_alpha,
                                     generator)
                 target = mix(target, *mixing)
             with autocast(precision, device):
                 logits = model(plan, motion, mask, mixup=mixing)
-            loss = focal_loss(logits.float(), target, alpha, settings.focal_gamma)
-            # focal_loss averages over E*B; times E gives the sum of per-member means.
+            loss = objective_loss(settings, logits.float(), target, alpha)
+            # The loss averages over E*B; times E gives the sum of per-member means.
             loss = loss * cfg.n_members
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
@@ -126,13 +154,35 @@ def score_dataset(model, dataset, index=None, batch_size=256, device='cpu', prog
 
 def score_folded(model, dataset, index=None, batch_size=256, device='cpu', progress=False):
     """score_dataset of a model that already is inference_model(trained, 'fp32')."""
+    return _score_batches(predict_risk, model, dataset, index, batch_size, device, progress)
+
+
+def score_regression(model, dataset, index=None, batch_size=256, device='cpu', progress=False):
+    """Return (members' mean predicted log(1 + loss) (F,), member predictions (E, F)), in fp32.
+
+    For an ensemble trained with objective 'regression': a score to rank frames by, not a
+    probability. Scored like score_dataset (the folded model, the same batches).
+    """
+    return _score_batches(_predict_log_loss, inference_model(model, 'fp32'), dataset, index,
+                          batch_size, device, progress)
+
+
+@torch.no_grad()
+def _predict_log_loss(model, plan_token, motion_tokens, agent_mask):
+    # A folded model is in eval mode; its raw outputs are the predictions, no sigmoid.
+    member = model(*broadcast_members(model.cfg.n_members, plan_token, motion_tokens,
+                                      agent_mask)).float()
+    return member.mean(dim=0), member
+
+
+def _score_batches(predict, model, dataset, index, batch_size, device, progress):
     index = np.arange(len(dataset)) if index is None else np.asarray(index)
     risks, members = [], []
     for start in tqdm(range(0, index.size, batch_size), desc='score', unit='batch',
                       disable=not progress, leave=False):
         plan, motion, mask, _ = dataset.batch(index[start:start + batch_size])
-        risk, member = predict_risk(model, plan.to(device), motion.to(device, torch.float32),
-                                    mask.to(device))
+        risk, member = predict(model, plan.to(device), motion.to(device, torch.float32),
+                               mask.to(device))
         risks.append(risk.cpu().numpy())
         members.append(member.cpu().numpy())
     if not risks:
