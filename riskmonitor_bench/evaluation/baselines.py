@@ -70,6 +70,24 @@ def _batches(frames, size=CHUNK_FRAMES):
                      torch.from_numpy(boxes), torch.from_numpy(valid))
 
 
+def one_frame(out):
+    """Return one planner frame (a sim FrameOutput) as PlannerFrames, for scoring in the loop.
+
+    Arrays are float32, as the bags store them, so a frame scores the same in the closed loop
+    as read back from a bag.
+    """
+    return PlannerFrames(
+        stamp_ns=np.zeros(1, np.int64),
+        plan_token=np.asarray(out.plan_token, np.float32).reshape(1, -1),
+        plan_waypoints=np.asarray(out.plan_waypoints, np.float32)[None],
+        trajectories=[np.asarray(out.trajectories, np.float32)],
+        mode_scores=[np.asarray(out.mode_scores, np.float32)],
+        agent_boxes=[np.asarray(out.agent_boxes, np.float32).reshape(-1, 5)],
+        collision_loss=np.zeros(1, np.float32), bag_index=np.zeros(1, np.int32),
+        sequence=np.zeros(1, np.int64), scene=np.array(['closed loop']),
+        scenario_type=np.array(['unknown']))
+
+
 def _score_batches(batches, score_batch):
     """Return the (F,) float64 concatenation of score_batch(_Batch) over padded batches."""
     with torch.no_grad():

@@ -1,8 +1,10 @@
 """Closed-loop episodes: perceive, plan at 2 Hz, track the plan at 10 Hz, optionally brake.
 
-A run ends at the scene's duration or at the first ego collision (after finishing the control
-interval, so that the terminal state lies one planner step after the last frame). Each frame's
-collision loss is computed afterwards from the run's recorded true future (labels.label_run).
+An optional plan optimizer (U-opt, sim/uopt.py) replaces each frame's plan before the controller
+and the brake source see it; the tokens stay the planner's. A run ends at the scene's duration
+or at the first ego collision (after finishing the control interval, so that the terminal state
+lies one planner step after the last frame). Each frame's collision loss is computed afterwards
+from the run's recorded true future (labels.label_run).
 """
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -22,7 +24,11 @@ if TYPE_CHECKING:  # imported when a run starts: highway-env is the optional 'si
 
 @dataclass
 class FrameOutput:
-    """The planner's outputs of one frame, ego frame of that instant."""
+    """The planner's outputs of one frame, ego frame of that instant.
+
+    plan_waypoints is the plan the controller tracks: the planner's, or the plan optimizer's
+    when one ran, and then planner_waypoints keeps the planner's own.
+    """
 
     time_s: float
     plan_token: np.ndarray  # (d,)
@@ -31,6 +37,7 @@ class FrameOutput:
     trajectories: np.ndarray  # (N_a, N_m, N_T, 2) m
     mode_scores: np.ndarray  # (N_a, N_m) probabilities
     agent_boxes: np.ndarray  # (N_a, 5) perceived x, y, length, width, heading
+    planner_waypoints: np.ndarray | None = None  # (N_T, 2) m, set when an optimizer replanned
 
 
 @dataclass
@@ -128,11 +135,15 @@ def drive_interval(world, tracker, brake, substeps):
 
 def run_episode(scene, seed, model=None, brake_source=None, perception_cfg=PerceptionConfig(),
                 controller_cfg=ControllerConfig(), route_points=10, route_spacing_m=5.0,
-                step_s=0.5, expert='idm'):
+                step_s=0.5, expert='idm', plan_optimizer=None):
     """Run one episode; model None lets the expert driver `expert` drive instead of a planner.
 
-    brake_source(FrameOutput, FrameContext) -> bool is asked after each planner frame; True
-    applies the maximum deceleration over the next control interval.
+    plan_optimizer(FrameOutput) -> (N_T, 2) waypoints (e.g. uopt.PlanOptimizer) replaces each
+    frame's plan_waypoints (the planner's move to planner_waypoints) before the controller
+    tracks it and the brake source sees it; the tokens are left as the planner made them, the
+    plan token before the optimisation, as in UniAD. The frame labels (collision_loss) are of
+    the tracked plans. brake_source(FrameOutput, FrameContext) -> bool is asked after each
+    planner frame; True applies the maximum deceleration over the next control interval.
     """
     from riskmonitor_bench.sim.world import World
 
@@ -161,6 +172,9 @@ def run_episode(scene, seed, model=None, brake_source=None, perception_cfg=Perce
         brake = False
         if model is not None:
             out = infer(model, *inputs, perceived, world.time)
+            if plan_optimizer is not None:
+                out.planner_waypoints = out.plan_waypoints
+                out.plan_waypoints = np.asarray(plan_optimizer(out), np.float32)
             run.outputs.append(out)
             tracker.set_plan(out.plan_waypoints, ego.position, ego.heading, world.time)
             if brake_source is not None:

@@ -1,16 +1,24 @@
-"""Brake sources for closed-loop runs: the planner alone, NeuroNCAP corridor, RiskMonitor, oracle.
+"""Brake sources for closed-loop runs: a score of each frame and one brake rule on it.
 
-Each is a callable `policy(out: FrameOutput, context: FrameContext) -> bool` for
-`episode.run_episode`; True applies the maximum deceleration over the next control interval.
-Runs are independent: every policy restarts at a run's first frame (or on `reset()`).
+Every brake is a score (`score(out: FrameOutput, context: FrameContext) -> float`, higher =
+riskier, `reset()` between runs) turned into a decision by ScoreBrake: the node's brake policy
+(riskmonitor_ros.brake.BrakePolicy: threshold, relative hysteresis, engage frames, minimum
+hold) or, for the frame-by-frame comparison, score >= threshold on each frame alone. Scores
+here: a checkpoint's risk of the frame's tokens (TokenRisk: RiskMonitor or LP-FCN), NeuroNCAP's
+corridor (CorridorScore) and the true label (OracleScore); RBD's and GMM's are
+evaluation.baselines' (evaluation.closed_loop builds them). A brake source is a callable
+`brake(out, context) -> bool` for `episode.run_episode`; True applies the maximum deceleration
+over the next control interval. Runs are independent: every brake restarts at a run's first
+frame (or on `reset()`).
 """
 import copy
+import dataclasses
 import time
 
 import numpy as np
 import torch
 
-from riskmonitor_ros.brake import BrakePolicy, with_threshold
+from riskmonitor_ros.brake import BrakePolicy, BrakeSettings
 from riskmonitor_bench.sim import labels
 from riskmonitor_bench.sim.controller import ControllerConfig, WaypointTracker
 from riskmonitor_bench.sim.episode import drive_interval
@@ -18,11 +26,15 @@ from riskmonitor_bench.sim.scenarios import SIM_DT_S
 from riskmonitor_bench.sim.perception import to_ego_frame
 from riskmonitor_bench.sim.planner import bf16_round
 
-POLICIES = ('planner', 'corridor', 'riskmonitor', 'oracle')
+# The threshold of a 0 / 1 score (corridor, oracle): any in (0, 1] decides the same.
+INDICATOR_THRESHOLD = 0.5
 
 
 class NoBrake:
     """The planner alone: never brake."""
+
+    threshold = None
+    settings = None
 
     def reset(self):
         """Nothing to forget."""
@@ -31,8 +43,63 @@ class NoBrake:
         return False
 
 
-class CorridorBrake:
-    """NeuroNCAP's baseline: brake while a perceived object overlaps a corridor ahead of the ego.
+class ScoreBrake:
+    """Brake on a per-frame score: through the node's brake policy, or on each frame alone.
+
+    `settings` (a BrakeSettings, default BrakeSettings()) gives hysteresis, engage_frames and
+    min_hold_s; its threshold is replaced by `threshold`. With per_frame the settings are not
+    used and a frame brakes when its score is at or over the threshold, whatever came before
+    (BrakeSettings(engage_frames=1, min_hold_s=0, hysteresis=0) decides the same). The brake
+    policy's clock is the frame's time in the run. `.risks` (the scores) and `.brakes` hold
+    the current run's per-frame history.
+    """
+
+    def __init__(self, score, threshold, settings=None, per_frame=False):
+        if not 0.0 <= threshold < float('inf'):
+            raise ValueError(f'threshold must be finite and >= 0, got {threshold}')
+        self.score, self.threshold, self.per_frame = score, float(threshold), bool(per_frame)
+        # BrakeSettings holds risks' thresholds, in [0, 1]; a loss (RBD) may need a larger one.
+        # The policy only tests score >= t and score < t (1 - hysteresis), which score / t
+        # against 1 decides the same.
+        self._divisor = max(self.threshold, 1.0)
+        if self.per_frame:
+            self.settings, self.policy = None, None
+        else:
+            self.settings = dataclasses.replace(settings or BrakeSettings(),
+                                                threshold=self.threshold / self._divisor)
+            self.policy = BrakePolicy(self.settings)
+        self.reset()
+
+    def settings_record(self):
+        """Return the brake settings in use as a dict (threshold the score's), None per frame."""
+        if self.settings is None:
+            return None
+        return {**dataclasses.asdict(self.settings), 'threshold': self.threshold}
+
+    def reset(self):
+        """Start a new run: release the brake, restart the score and clear the history."""
+        if self.policy is not None:
+            self.policy.reset()
+        self.score.reset()
+        self.risks: list[float] = []
+        self.brakes: list[bool] = []
+
+    def __call__(self, out, context):
+        if context.frame == 0:
+            self.reset()
+        score = float(self.score(out, context))
+        if self.per_frame:
+            brake = score >= self.threshold
+        else:
+            # Sim time adds up 0.1 s steps; rounding keeps frame stamps exact multiples of 0.5 s.
+            brake = self.policy.update(score / self._divisor, round(context.time_s, 3))
+        self.risks.append(score)
+        self.brakes.append(brake)
+        return brake
+
+
+class CorridorScore:
+    """NeuroNCAP's baseline: 1.0 while a perceived object overlaps a corridor ahead, else 0.0.
 
     The corridor is a rectangle along the ego heading, `width_m` wide, starting at the ego's
     front bumper (so that its length is the free distance the ego covers in `horizon_s`) and
@@ -50,7 +117,7 @@ class CorridorBrake:
         self.front_m = ego_length_m / 2  # ego-frame origin is the ego's centre
 
     def reset(self):
-        """Nothing to forget: the corridor decides on each frame alone."""
+        """Nothing to forget: the corridor scores each frame alone."""
 
     def length_m(self, ego_speed):
         """Return the corridor length at `ego_speed` (m/s)."""
@@ -69,61 +136,63 @@ class CorridorBrake:
         return bool((depth > 0).any())
 
     def __call__(self, out, context):
-        return self.occupied(out.agent_boxes, context.ego_speed)
+        return float(self.occupied(out.agent_boxes, context.ego_speed))
 
 
-class RiskMonitorPolicy:
-    """Brake on RiskMonitor's risk of the frame's bf16-rounded tokens, through the node's policy.
+class TokenRisk:
+    """A checkpoint's ensemble risk of the frame's tokens, rounded to bf16 like the bags.
 
-    threshold None is the checkpoint's; `brake_settings` (a BrakeSettings) gives the other
-    settings (hysteresis, engage_frames, min_hold_s; default BrakeSettings'), its threshold is
-    replaced by this one. The brake policy's clock is the frame's time in the run. `.risks` and
-    `.brakes` hold the current run's per-frame history.
+    RiskMonitor and LP-FCN checkpoints alike (riskmonitor_ros.frame_scorer.RiskScorer, as the
+    node scores); `kind`, if given, must be the checkpoint's model kind.
     """
 
-    def __init__(self, checkpoint_path, threshold=None, brake_settings=None):
+    def __init__(self, checkpoint_path, kind=None):
         from riskmonitor_ros.frame_scorer import RiskScorer  # loads torch models: only when used
 
         self.scorer = RiskScorer(checkpoint_path)
-        self.settings = with_threshold(self.scorer.record.threshold, threshold, brake_settings)
-        self.policy = BrakePolicy(self.settings)
-        self.reset()
-
-    @property
-    def threshold(self):
-        """Return the brake threshold in use."""
-        return self.settings.threshold
+        if kind is not None and self.scorer.model.cfg.model != kind:
+            raise ValueError(f'{checkpoint_path} holds a {self.scorer.model.cfg.model!r} model, '
+                             f'not {kind!r}')
 
     def reset(self):
-        """Start a new run: release the brake and clear the history."""
-        self.policy.reset()
-        self.risks: list[float] = []
-        self.brakes: list[bool] = []
+        """Nothing to forget: the ensemble scores each frame alone."""
 
-    def risk(self, out):
-        """Return the ensemble risk of one FrameOutput's tokens, rounded to bf16 like the bags."""
+    def __call__(self, out, context=None):
         risk, _ = self.scorer.score(bf16_round(out.plan_token), bf16_round(out.motion_tokens))
         return risk
 
-    def __call__(self, out, context):
-        if context.frame == 0:
-            self.reset()
-        risk = self.risk(out)
-        # Sim time adds up 0.1 s steps; rounding keeps frame stamps exact multiples of 0.5 s.
-        brake = self.policy.update(risk, round(context.time_s, 3))
-        self.risks.append(risk)
-        self.brakes.append(brake)
-        return brake
+
+class RiskMonitorPolicy(ScoreBrake):
+    """Brake on a checkpoint's risk (TokenRisk) through the node's brake policy.
+
+    threshold None is the checkpoint's; `brake_settings` (a BrakeSettings) gives the other
+    settings (default BrakeSettings'), its threshold is replaced by this one.
+    """
+
+    def __init__(self, checkpoint_path, threshold=None, brake_settings=None):
+        risk = TokenRisk(checkpoint_path)
+        super().__init__(risk, risk.scorer.record.threshold if threshold is None else threshold,
+                         brake_settings)
+
+    @property
+    def scorer(self):
+        """Return the checkpoint's RiskScorer."""
+        return self.score.scorer
+
+    def risk(self, out):
+        """Return the ensemble risk of one FrameOutput's tokens, rounded to bf16 like the bags."""
+        return self.score(out)
 
 
-class OracleBrake:
-    """Brake on the frame's true label: does the plan collide with the others' true future?
+class OracleScore:
+    """1.0 when the frame's true label is a collision, else 0.0: does the plan hit the future?
 
     The future is not known at decision time, so a copy of the live world is rolled forward
     over the plan's horizon with its ego tracking the plan without braking, and the plan is
     scored against the copy's agents with the label code (`labels.label_run`, 1 m safety
     distance). As in a recorded run, the roll-out ends with the control interval in which the
-    ego collides. `.losses`, `.brakes` and `.seconds` (cost per frame) hold the current run.
+    ego collides. `.losses` (the true loss) and `.seconds` (cost per frame) hold the current
+    run.
     """
 
     def __init__(self, controller_cfg=ControllerConfig(), step_s=0.5,
@@ -135,7 +204,6 @@ class OracleBrake:
     def reset(self):
         """Start a new run: clear the history."""
         self.losses: list[float] = []
-        self.brakes: list[bool] = []
         self.seconds: list[float] = []
 
     def true_loss(self, plan_waypoints, world):
@@ -155,26 +223,8 @@ class OracleBrake:
         return float(labels.label_run(plans, states, [pose], to_ego_frame, self.safety_m)[0])
 
     def __call__(self, out, context):
-        if context.frame == 0:
-            self.reset()
         start = time.perf_counter()
         loss = self.true_loss(out.plan_waypoints, context.world)
         self.seconds.append(time.perf_counter() - start)
         self.losses.append(loss)
-        self.brakes.append(loss > 0)
-        return loss > 0
-
-
-def make_policy(name, checkpoint=None, threshold=None):
-    """Return a new brake source by name (one of POLICIES); riskmonitor needs a checkpoint."""
-    if name == 'planner':
-        return NoBrake()
-    if name == 'corridor':
-        return CorridorBrake()
-    if name == 'riskmonitor':
-        if checkpoint is None:
-            raise ValueError('the riskmonitor policy needs a checkpoint')
-        return RiskMonitorPolicy(checkpoint, threshold)
-    if name == 'oracle':
-        return OracleBrake()
-    raise ValueError(f'unknown policy {name!r}; policies: {", ".join(POLICIES)}')
+        return float(loss > 0)

@@ -1,5 +1,6 @@
-"""Closed-loop braking: the brake policies, the NCAP score, runs and their summary."""
+"""Closed-loop braking: the brake scores, the NCAP score, runs and their summary."""
 import copy
+from dataclasses import asdict, replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -14,13 +15,22 @@ from riskmonitor_bench.sim.planner import load_planner
 from riskmonitor_bench.sim.world import World
 
 
+def _scene(kind, split=None, actor=None, traffic=None):
+    """Return the first scene of a kind (and split, stationary actor, traffic count)."""
+    return next(s for s in scenarios.SCENES if s.kind == kind
+                and split in (None, s.split) and actor in (None, s.actor)
+                and traffic in (None, s.env_config.get('vehicles_count', 0)))
+
+
 def _box(x, y, length=5.0, width=2.0, heading=0.0):
     return [x, y, length, width, heading]
 
 
 def _corridor_brakes(boxes, ego_speed):
     out = SimpleNamespace(agent_boxes=np.asarray(boxes, np.float32).reshape(-1, 5))
-    return policies.CorridorBrake()(out, FrameContext(0, 0.0, ego_speed, None))
+    score = policies.CorridorScore()(out, FrameContext(0, 0.0, ego_speed, None))
+    assert score in (0.0, 1.0)
+    return score == 1.0
 
 
 def test_corridor_brakes_for_what_is_ahead_within_two_seconds():
@@ -42,7 +52,7 @@ def test_corridor_edges_and_standstill():
     # Standing still the corridor keeps its minimum length, 2 m beyond the bumper.
     assert _corridor_brakes([_box(5.0, 0.0, length=2.0)], 0.0)
     assert not _corridor_brakes([_box(7.0, 0.0, length=2.0)], 0.0)
-    assert policies.CorridorBrake().length_m(20.0) == pytest.approx(40.0)
+    assert policies.CorridorScore().length_m(20.0) == pytest.approx(40.0)
 
 
 def test_ncap_score():
@@ -57,9 +67,9 @@ def test_ncap_score():
 
 
 def test_reference_speed_is_the_closing_speed_at_the_start():
-    world = World(scenarios.scene('stationary-2lane-20'), 0)
+    world = World(_scene('stationary', actor='vehicle'), 0)
     assert closed_loop.reference_speed(world) == pytest.approx(world.ego.speed)
-    world = World(scenarios.scene('frontal-20-15'), 0)
+    world = World(_scene('frontal'), 0)
     assert closed_loop.reference_speed(world) == pytest.approx(
         world.ego.speed + world.actor.speed, rel=1e-3)
     assert closed_loop.reference_speed(World(scenarios.scene('merge'), 0)) is None
@@ -70,7 +80,7 @@ def _straight_plan(speed):
 
 
 def _approach(gap_m):
-    world = World(scenarios.scene('stationary-2lane-20'), 0)
+    world = World(_scene('stationary', actor='vehicle', traffic=0), 0)
     while world.actor.position[0] - world.ego.position[0] > gap_m:
         world.step(0.1)  # no action: the ego keeps its speed
     return world
@@ -78,14 +88,14 @@ def _approach(gap_m):
 
 def test_oracle_brakes_when_the_plan_drives_into_the_stopped_car():
     world = _approach(40.0)  # about 20 m/s: 3 s of plan reach 60 m
-    oracle = policies.OracleBrake()
+    oracle = policies.OracleScore()
     context = FrameContext(0, world.time, float(world.ego.speed), world)
-    assert oracle(SimpleNamespace(plan_waypoints=_straight_plan(world.ego.speed)), context)
+    assert oracle(SimpleNamespace(plan_waypoints=_straight_plan(world.ego.speed)), context) == 1
     assert oracle.losses[0] > 0 and oracle.seconds[0] > 0
     # A plan that stops where it is never reaches the car, whatever the ego then does.
     stop = SimpleNamespace(plan_waypoints=np.zeros((6, 2), np.float32))
-    assert not oracle(stop, FrameContext(1, world.time, float(world.ego.speed), world))
-    assert oracle.brakes == [True, False]
+    assert oracle(stop, FrameContext(1, world.time, float(world.ego.speed), world)) == 0
+    assert oracle.losses[1] == 0
 
 
 def test_oracle_does_not_brake_with_nobody_ahead():
@@ -94,7 +104,7 @@ def test_oracle_does_not_brake_with_nobody_ahead():
     world.road.vehicles = [v for v in world.road.vehicles if v is ego or not (
         abs(v.position[1] - ego.position[1]) < 3.0 and v.position[0] > ego.position[0] - 10)]
     assert len(world.road.vehicles) > 10  # traffic in the other lanes stays
-    assert policies.OracleBrake().true_loss(_straight_plan(ego.speed), world) == 0.0
+    assert policies.OracleScore().true_loss(_straight_plan(ego.speed), world) == 0.0
 
 
 def test_the_oracle_leaves_the_live_world_unchanged():
@@ -103,7 +113,7 @@ def test_the_oracle_leaves_the_live_world_unchanged():
     ego_before = (world.ego.position.copy(), world.ego.heading, world.ego.speed)
     copied = copy.deepcopy(world)
     assert copied.ego is not world.ego and copied.road is not world.road
-    policies.OracleBrake().true_loss(_straight_plan(world.ego.speed), world)
+    policies.OracleScore().true_loss(_straight_plan(world.ego.speed), world)
     assert world.time == twin.time and not world.crashed
     assert np.array_equal(world.ego.position, ego_before[0])
     assert (world.ego.heading, world.ego.speed) == ego_before[1:]
@@ -121,8 +131,8 @@ def test_the_oracle_sees_the_label_of_the_recorded_run():
     # The obstacle ignores the ego, so the oracle's roll-out of each plan meets the same agents
     # as the run's recorded future: the same loss where that future is complete.
     model = load_planner(PLANNER_PATH)[0]
-    oracle = policies.OracleBrake()
-    run = run_episode(scenarios.scene('stationary-2lane-obstacle-23'), 1, model,
+    oracle = policies.OracleScore()
+    run = run_episode(_scene('stationary', 'test', actor='obstacle'), 1, model,
                       brake_source=lambda out, context: oracle(out, context) and False)
     losses = np.array(oracle.losses)
     assert run.collided and (run.collision_loss > 0).any()
@@ -132,34 +142,29 @@ def test_the_oracle_sees_the_label_of_the_recorded_run():
     np.testing.assert_allclose(losses[full], run.collision_loss[full], rtol=1e-5, atol=1e-6)
 
 
-def test_make_policy():
-    assert isinstance(policies.make_policy('planner'), policies.NoBrake)
-    assert isinstance(policies.make_policy('corridor'), policies.CorridorBrake)
-    assert isinstance(policies.make_policy('oracle'), policies.OracleBrake)
-    with pytest.raises(ValueError, match='checkpoint'):
-        policies.make_policy('riskmonitor')
-    with pytest.raises(ValueError, match='unknown policy'):
-        policies.make_policy('autopilot')
-
-
 def test_run_closed_loop_on_colliding_scenes():
-    records = closed_loop.run_closed_loop('test', 'stationary', 1, workers=1, progress=False)
-    assert [r['policy'] for r in records] == list(policies.POLICIES) * 2
-    by_policy = {p: [r for r in records if r['policy'] == p] for p in policies.POLICIES}
+    scenes = [s.name for s in scenarios.select('test', ('stationary',))[:2]]
+    records = closed_loop.run_closed_loop('test', 'stationary', 1, workers=1, progress=False,
+                                          scenes=scenes)
+    assert [r['policy'] for r in records] == list(closed_loop.POLICIES) * 2
+    by_policy = {p: [r for r in records if r['policy'] == p] for p in closed_loop.POLICIES}
     seeds = {p: [(r['scene'], r['seed']) for r in rs] for p, rs in by_policy.items()}
     assert len({tuple(s) for s in seeds.values()}) == 1  # the same situations for every policy
     for r in by_policy['planner']:
         assert r['collided'] and r['braked_frames'] == 0 and r['unneeded_brake_frames'] == 0
         assert r['collision_frames'] > 0 and 0 <= r['ncap_score'] < 4
+        assert r['threshold'] is None and r['brake_settings'] is None
     for r in records:
         assert r['scenario_type'] == 'stationary' and r['v_ref'] > 15
         assert 0 <= r['ncap_score'] <= 5 and 0 <= r['braked_frames'] <= r['frames']
     assert sum(r['braked_frames'] for r in by_policy['oracle']) > 0
     assert sum(r['braked_frames'] for r in by_policy['riskmonitor']) > 0
     settings = BrakeSettings(threshold=records[2]['threshold'])
-    for r in by_policy['riskmonitor']:
+    for r in by_policy['riskmonitor'] + by_policy['corridor'] + by_policy['oracle']:
+        assert r['brake_settings'] == {**asdict(settings), 'threshold': r['threshold']}
         assert len(r['risks']) == len(r['brakes']) == r['frames']
-        assert r['brakes'] == brake_series(r['risks'], 0.5 * np.arange(r['frames']), settings)
+        assert r['brakes'] == brake_series(r['risks'], 0.5 * np.arange(r['frames']),
+                                           replace(settings, threshold=r['threshold']))
         assert sum(r['brakes']) == r['braked_frames']
 
 
