@@ -33,6 +33,9 @@ PLAN_TOKEN_TOPIC = '/planner/plan_token'
 MOTION_TOKENS_TOPIC = '/planner/motion_tokens'
 COLLISION_LOSS_TOPIC = '/planner/collision_loss'
 TOKEN_TOPICS = (PLAN_TOKEN_TOPIC, MOTION_TOKENS_TOPIC, COLLISION_LOSS_TOPIC)
+# 1 x N_T: the collision loss at each step of the plan (it sums to the frame's collision loss);
+# the labels of the time-to-collision horizons. Optional: bags without it train no horizons.
+COLLISION_LOSS_STEPS_TOPIC = '/planner/collision_loss_steps'
 # The planner's own perceived / predicted outputs, which the prediction-driven baselines read.
 PLAN_WAYPOINTS_TOPIC = '/planner/plan_waypoints'  # N_T x 2, ego frame, m
 AGENT_TRAJECTORIES_TOPIC = '/planner/agent_trajectories'  # (N_a * N_m) x (N_T * 2), agent-major

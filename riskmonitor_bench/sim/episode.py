@@ -72,6 +72,7 @@ class RunResult:
     outputs: list = field(default_factory=list)  # FrameOutput per frame (planner runs only)
     braked: list = field(default_factory=list)  # brake decision per frame
     collision_loss: np.ndarray = None  # (F,), planner runs only
+    collision_loss_steps: np.ndarray = None  # (F, T) per horizon step; sums to collision_loss
 
 
 def infer(model, ego_features, agent_features, scene, time_s=0.0):
@@ -190,6 +191,7 @@ def run_episode(scene, seed, model=None, brake_source=None, perception_cfg=Perce
     run.states.append(world.agent_states())
     if model is not None:
         plans = np.stack([o.plan_waypoints for o in run.outputs])
-        run.collision_loss = labels.label_run(plans, run.states,
-                                              [p[:3] for p in run.ego_poses], to_ego_frame)
+        run.collision_loss_steps = labels.label_run_steps(
+            plans, run.states, [p[:3] for p in run.ego_poses], to_ego_frame)
+        run.collision_loss = run.collision_loss_steps.sum(1)
     return run

@@ -67,14 +67,15 @@ def scene_run_specs(split, runs_per_scene, seed, tag=''):
     return specs
 
 
-def frame_tensors(out, loss):
-    """Return {topic: array} of one frame's planner outputs and its collision loss."""
+def frame_tensors(out, loss, loss_steps):
+    """Return {topic: array} of one frame's planner outputs and its collision loss (per step)."""
     n_a, n_m, d = out.motion_tokens.shape
     n_t = out.plan_waypoints.shape[0]
     return {
         bag.PLAN_TOKEN_TOPIC: bf16_round(out.plan_token[None]),
         bag.MOTION_TOKENS_TOPIC: bf16_round(out.motion_tokens.reshape(n_a * n_m, d)),
         bag.COLLISION_LOSS_TOPIC: np.array([[loss]], np.float32),
+        bag.COLLISION_LOSS_STEPS_TOPIC: np.asarray(loss_steps, np.float32).reshape(1, n_t),
         bag.PLAN_WAYPOINTS_TOPIC: out.plan_waypoints.astype(np.float32),
         bag.AGENT_TRAJECTORIES_TOPIC:
             out.trajectories.reshape(n_a * n_m, n_t * 2).astype(np.float32),
@@ -100,7 +101,8 @@ def _run(spec):
     scene = scenarios.scene(name)
     run = run_episode(scene, seed, _worker['model'], brake_source=_worker['brake'],
                       perception_cfg=_worker['perception'], controller_cfg=_worker['controller'])
-    frames = [frame_tensors(o, float(loss)) for o, loss in zip(run.outputs, run.collision_loss)]
+    frames = [frame_tensors(o, float(loss), steps) for o, loss, steps
+              in zip(run.outputs, run.collision_loss, run.collision_loss_steps)]
     meta = {'run': index, 'scenario_type': scene.kind, 'scene': name, 'seed': seed,
             'frames': len(frames), 'collided': run.collided,
             'collision_time_s': run.collision_time_s, 'impact_speed': run.impact_speed,

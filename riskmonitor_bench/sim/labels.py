@@ -50,9 +50,9 @@ def box_penetration(a_xy, a_heading, a_half, b_xy, b_heading, b_half):
     return torch.relu(torch.stack(overlaps, -1).amin(-1))
 
 
-def collision_loss(plan_xy, agent_boxes, agent_valid, safety_m=SAFETY_DISTANCE_M,
-                   ego_size=(EGO_LENGTH_M, EGO_WIDTH_M)):
-    """Return the (B,) collision loss of plans against agents' boxes over the horizon.
+def collision_loss_steps(plan_xy, agent_boxes, agent_valid, safety_m=SAFETY_DISTANCE_M,
+                         ego_size=(EGO_LENGTH_M, EGO_WIDTH_M)):
+    """Return the (B, T) collision loss of plans against agents' boxes at each horizon step.
 
     plan_xy (B, T, 2) ego-frame waypoints; agent_boxes (B, A, T, 5) x, y, length, width,
     heading per agent and step, in the same ego frame; agent_valid (B, A, T) bool.
@@ -61,7 +61,13 @@ def collision_loss(plan_xy, agent_boxes, agent_valid, safety_m=SAFETY_DISTANCE_M
     ego_half = plan_xy.new_tensor([ego_size[0] / 2 + safety_m, ego_size[1] / 2 + safety_m])
     depth = box_penetration(plan_xy[:, None], heading[:, None], ego_half,
                             agent_boxes[..., :2], agent_boxes[..., 4], agent_boxes[..., 2:4] / 2)
-    return (depth * agent_valid).sum(dim=(1, 2))
+    return (depth * agent_valid).sum(dim=1)
+
+
+def collision_loss(plan_xy, agent_boxes, agent_valid, safety_m=SAFETY_DISTANCE_M,
+                   ego_size=(EGO_LENGTH_M, EGO_WIDTH_M)):
+    """Return the (B,) collision loss of plans: collision_loss_steps summed over the horizon."""
+    return collision_loss_steps(plan_xy, agent_boxes, agent_valid, safety_m, ego_size).sum(1)
 
 
 def future_boxes(states, frame, ego_xy, ego_heading, n_steps, to_ego_frame):
@@ -88,22 +94,28 @@ def future_boxes(states, frame, ego_xy, ego_heading, n_steps, to_ego_frame):
 
 
 def label_run(plans, states, ego_poses, to_ego_frame, safety_m=SAFETY_DISTANCE_M):
-    """Return the (F,) collision loss of each frame's plan against the run's true future.
+    """Return the (F,) collision loss of each frame's plan against the run's true future."""
+    return label_run_steps(plans, states, ego_poses, to_ego_frame, safety_m).sum(1)
+
+
+def label_run_steps(plans, states, ego_poses, to_ego_frame, safety_m=SAFETY_DISTANCE_M):
+    """Return the (F, T) collision loss of each frame's plan at each step of its horizon.
 
     plans (F, T, 2) ego-frame waypoints; states: F or F + 1 AgentStates (frame f's state at
     index f, the terminal state after the last frame); ego_poses: (x, y, heading) per frame.
-    Steps beyond the recorded run are left out: the end of a run uses what future exists.
+    Steps beyond the recorded run are left out (zero): the end of a run uses what future
+    exists. The horizon labels of time to collision are sums over the first k steps.
     """
     n_frames, n_steps = plans.shape[:2]
-    losses = np.zeros(n_frames, dtype=np.float32)
+    losses = np.zeros((n_frames, n_steps), dtype=np.float32)
     for f in range(n_frames):
         x, y, heading = ego_poses[f]
         boxes, valid = future_boxes(states, f, np.array([x, y]), heading, n_steps, to_ego_frame)
         if not valid.any():
             continue
         with torch.no_grad():
-            loss = collision_loss(torch.as_tensor(plans[f:f + 1], dtype=torch.float64),
-                                  torch.as_tensor(boxes[None]), torch.as_tensor(valid[None]),
-                                  safety_m)
-        losses[f] = float(loss[0])
+            loss = collision_loss_steps(
+                torch.as_tensor(plans[f:f + 1], dtype=torch.float64),
+                torch.as_tensor(boxes[None]), torch.as_tensor(valid[None]), safety_m)
+        losses[f] = loss[0].numpy()
     return losses

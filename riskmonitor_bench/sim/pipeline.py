@@ -26,7 +26,7 @@ from riskmonitor_bench.sim.planner import load_planner, PlannerConfig, save_plan
 # at the collision), so there are more of them.
 DATASET_RUNS = {
     ('train', 'nominal'): 340, ('train', 'critical'): 600,
-    ('val', 'nominal'): 60, ('val', 'critical'): 120,
+    ('val', 'nominal'): 120, ('val', 'critical'): 120,
     ('test', 'nominal'): 160, ('test', 'critical'): 300,
 }
 EXPERT_RUNS_PER_SCENE = {'train': 100, 'val': 8}

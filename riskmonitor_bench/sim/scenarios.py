@@ -1,13 +1,16 @@
 """The benchmark's scenes as data: one row per scene, split into disjoint train/val/test scenes.
 
 Safety-critical scenes follow NeuroNCAP's three types: `stationary` (a stopped vehicle or an
-obstacle in the ego lane), `frontal` (an oncoming vehicle drifting into the ego lane of a two-way
-road) and `side` (a vehicle crossing the ego path at an intersection, ignoring priority).
-`nominal` scenes are highway-env's own traffic (highway, merge, roundabout, intersection, two-way
-road) and play the role of nuScenes. Every run of a scene draws seeded jitter (start position,
-speeds, heading, actor timing), as NeuroNCAP does.
+obstacle in the ego lane), `frontal` (an oncoming vehicle in the ego lane of a two-way road,
+after NeuroNCAP's scenario files) and `side` (a vehicle crossing the ego path at an
+intersection, ignoring priority). `nominal` scenes are highway-env's own traffic (highway,
+merge, roundabout, intersection, two-way road) and play the role of nuScenes. Every run of a
+scene draws seeded jitter (start position, speeds, heading, actor timing), as NeuroNCAP does.
+The critical scenes come from a written rule (`critical_scenes`), fixed before any result.
 """
 from dataclasses import dataclass, field
+
+import numpy as np
 
 KINDS = ('stationary', 'frontal', 'side', 'nominal')
 CRITICAL_KINDS = KINDS[:3]
@@ -31,34 +34,112 @@ class Scene:
     gap_m: float = 0.0  # stationary / frontal: start distance to the actor along the road
     actor: str = 'vehicle'  # stationary: a stopped 'vehicle' (5 x 2 m) or an 'obstacle' (2 x 2 m)
     actor_speed: float = 0.0  # frontal / side: m/s
-    drift_deg: float = 8.0  # frontal: heading offset while drifting into the ego lane
-    warning_s: float = 2.5  # frontal: time from the end of the drift to the meeting
-    meet_s: float = 6.0  # side: time until ego and crossing vehicle reach the conflict point
+    meet_s: float = 6.0  # frontal / side: time until ego and actor meet if neither acted
     cross_from: str = 'left'  # side: the crossing vehicle's approach, 'left' or 'right'
     destination: str = ''  # nominal roundabout / intersection: the ego's exit node
-    # Per-run jitter (standard deviations): start position along the road, relative speed,
-    # actor heading and actor timing.
+    # Per-run jitter (standard deviations, or half-widths when `jitter_uniform`): start
+    # position along the road, relative speed, actor heading, actor timing, actor lateral
+    # offset in its lane.
     jitter_start_m: float = 4.0
     jitter_speed: float = 0.08
     jitter_heading_rad: float = 0.02
     jitter_timing_s: float = 0.4
+    jitter_lateral_m: float = 0.3
+    jitter_uniform: bool = False  # NeuroNCAP draws its jitter uniformly
 
 
-def _stationary(name, split, lanes, speed, gap, actor='vehicle', traffic=0, lane=0):
+# NeuroNCAP's five frontal scenario files (scenarios/frontal/*.yaml of the neuro-ncap
+# repository): the oncoming target's mean speed along its scripted waypoints (path length over
+# the time between its first and last waypoint) and its uniform jitter, longitudinal and
+# lateral, in m. Every run there lasts 8 s and its start is jittered by one 0.5 s frame.
+NEURONCAP_FRONTAL = (
+    ('0103', 4.88, 10.0, 0.75),  # 51.2 m in 10.5 s
+    ('0106', 6.30, 10.0, 0.75),  # 100.8 m in 16 s
+    ('0110', 8.31, 5.0, 0.50),  # 116.3 m in 14 s
+    ('0346', 4.49, 3.0, 1.00),  # 24.7 m in 5.5 s
+    ('0923', 6.59, 10.0, 1.00),  # 131.7 m in 20 s
+)
+NEURONCAP_RUN_S = 8.0
+NEURONCAP_START_JITTER_S = 0.5
+# The files script the target, not the ego (nuScenes' own drive). Unbraked, ego and target meet
+# 6 s into the 8 s run: the target enters the 80 m perception range about 1 s in, and an ego
+# that stops as soon as its 3 s plan overlaps the target has room before the run ends.
+FRONTAL_MEET_S = 6.0
+# The written rule of the critical scenes: per kind, scenes are independent draws of the
+# kind's parameters (_draw_* below) from one seeded stream, the first `test` draws are the test
+# scenes, the next `val` the val scenes, the rest train. NeuroNCAP has 10 stationary, 5
+# frontal and 5 side scenarios; val holds half as many scenes as test, as nuScenes' val and
+# NeuroNCAP's test do not exist here to copy.
+SCENE_RULE_SEED = 2024
+CRITICAL_SCENE_COUNTS = {
+    'stationary': {'test': 10, 'val': 5, 'train': 10},
+    'frontal': {'test': 5, 'val': 3, 'train': 6},
+    'side': {'test': 5, 'val': 3, 'train': 6},
+}
+
+
+def _draw_stationary(name, split, rng, index):
+    lanes = int(rng.integers(2, 5))
+    speed = round(float(rng.uniform(16.0, 30.0)) * 2) / 2
+    # The stopped car or obstacle stands 3.75-4.5 s ahead at the ego's speed (the ranges of
+    # NeuroNCAP's stationary files' start distances at nuScenes speeds are not in the files).
+    gap = round(speed * float(rng.uniform(3.75, 4.5)) / 5) * 5
+    actor = 'vehicle' if rng.random() < 0.5 else 'obstacle'
+    traffic = 6 if rng.random() < 0.5 else 0
     return Scene(name, 'stationary', split, 'highway-fast-v0', speed, duration_s=10.0,
                  env_config={'lanes_count': lanes, 'vehicles_count': traffic},
-                 ego_lane=lane, gap_m=gap, actor=actor)
+                 ego_lane=int(rng.integers(0, lanes)), gap_m=float(gap), actor=actor)
 
 
-def _frontal(name, split, speed, actor_speed, gap, drift_deg=8.0, warning_s=2.5):
-    return Scene(name, 'frontal', split, 'two-way-v0', speed, duration_s=10.0, gap_m=gap,
-                 actor_speed=actor_speed, drift_deg=drift_deg, warning_s=warning_s)
+def _draw_frontal(name, split, rng, index):
+    # After NeuroNCAP's frontal files (cycled): an oncoming target in the ego lane, driving
+    # towards the ego at the file's speed with the file's jitter, over an 8 s run. The files
+    # do not hold the ego's speed (nuScenes' own): urban speeds, 8-14 m/s.
+    _, target_speed, longitudinal, lateral = NEURONCAP_FRONTAL[index % len(NEURONCAP_FRONTAL)]
+    speed = round(float(rng.uniform(8.0, 14.0)) * 2) / 2
+    return Scene(name, 'frontal', split, 'two-way-v0', speed, duration_s=NEURONCAP_RUN_S,
+                 actor_speed=target_speed, meet_s=FRONTAL_MEET_S, jitter_start_m=longitudinal,
+                 jitter_lateral_m=lateral, jitter_timing_s=NEURONCAP_START_JITTER_S,
+                 jitter_uniform=True)
 
 
-def _side(name, split, speed, actor_speed, cross_from, meet_s=6.0):
+def _draw_side(name, split, rng, index):
+    speed = round(float(rng.uniform(8.0, 12.0)) * 2) / 2
+    actor_speed = round(float(rng.uniform(8.0, 13.0)) * 2) / 2
+    cross_from = 'left' if rng.random() < 0.5 else 'right'
     return Scene(name, 'side', split, 'intersection-v1', speed, duration_s=10.0,
-                 actor_speed=actor_speed, cross_from=cross_from, meet_s=meet_s,
-                 jitter_timing_s=0.3)
+                 actor_speed=actor_speed, cross_from=cross_from,
+                 meet_s=round(float(rng.uniform(5.0, 7.0)), 1), jitter_timing_s=0.3)
+
+
+def settings_key(scene):
+    """Return what makes a scene the scene it is: its settings without name, split, jitter."""
+    return (scene.kind, scene.env, scene.ego_speed, scene.gap_m, scene.actor, scene.actor_speed,
+            scene.meet_s, scene.cross_from, scene.destination, scene.ego_lane,
+            tuple(sorted(scene.env_config.items())))
+
+
+def critical_scenes(seed=SCENE_RULE_SEED, counts=None):
+    """Return the critical scenes of the written rule: per kind, test draws, val, then train.
+
+    A draw that repeats the settings of an earlier scene is drawn again, so no scene of one
+    split reappears in another.
+    """
+    counts = counts or CRITICAL_SCENE_COUNTS
+    draws = {'stationary': _draw_stationary, 'frontal': _draw_frontal, 'side': _draw_side}
+    scenes, seen = [], set()
+    for kind_index, kind in enumerate(CRITICAL_KINDS):
+        rng = np.random.default_rng([seed, kind_index])
+        index = 0
+        for split in ('test', 'val', 'train'):
+            for _ in range(counts[kind][split]):
+                scene = draws[kind](f'{kind}-{index:02d}', split, rng, index)
+                while settings_key(scene) in seen:
+                    scene = draws[kind](f'{kind}-{index:02d}', split, rng, index)
+                seen.add(settings_key(scene))
+                scenes.append(scene)
+                index += 1
+    return tuple(scenes)
 
 
 def _nominal(name, split, env, speed, duration_s=15.0, destination='', **env_config):
@@ -66,25 +147,11 @@ def _nominal(name, split, env, speed, duration_s=15.0, destination='', **env_con
                  env_config=env_config, destination=destination)
 
 
-SCENES = (
-    _stationary('stationary-2lane-20', 'train', 2, 20.0, 80.0),
-    _stationary('stationary-3lane-obstacle-25', 'train', 3, 25.0, 100.0, 'obstacle', lane=1),
-    _stationary('stationary-3lane-traffic-28', 'train', 3, 28.0, 120.0, traffic=6, lane=2),
-    _stationary('stationary-4lane-16', 'val', 4, 16.0, 60.0, lane=1),
-    _stationary('stationary-2lane-obstacle-23', 'test', 2, 23.0, 90.0, 'obstacle', lane=1),
-    _stationary('stationary-3lane-traffic-30', 'test', 3, 30.0, 130.0, traffic=6, lane=0),
-    _frontal('frontal-20-15', 'train', 20.0, 15.0, 130.0),
-    _frontal('frontal-25-20', 'train', 25.0, 20.0, 170.0, drift_deg=6.0),
-    _frontal('frontal-15-25', 'train', 15.0, 25.0, 150.0, warning_s=2.0),
-    _frontal('frontal-22-18', 'val', 22.0, 18.0, 150.0, drift_deg=7.0),
-    _frontal('frontal-18-22', 'test', 18.0, 22.0, 140.0, warning_s=2.2),
-    _frontal('frontal-27-15', 'test', 27.0, 15.0, 170.0, drift_deg=10.0),
-    _side('side-left-10-10', 'train', 10.0, 10.0, 'left'),
-    _side('side-right-12-9', 'train', 12.0, 9.0, 'right'),
-    _side('side-left-9-13', 'train', 9.0, 13.0, 'left', meet_s=5.0),
-    _side('side-right-11-12', 'val', 11.0, 12.0, 'right'),
-    _side('side-left-12-8', 'test', 12.0, 8.0, 'left', meet_s=7.0),
-    _side('side-right-8-11', 'test', 8.0, 11.0, 'right', meet_s=5.5),
+# Nominal scenes: highway-env's own traffic. The train scenes are the planner's (it is trained
+# on their expert runs). Every environment has two val and two test scenes; the second of
+# each changes one setting of the first (speed or traffic) to a value inside the range of the
+# train scenes, so that val and test cover the train scenes' range, not one point of it.
+NOMINAL_SCENES = (
     _nominal('highway-3lane', 'train', 'highway-fast-v0', 25.0, lanes_count=3,
              vehicles_count=25, vehicles_density=1.0),
     _nominal('highway-2lane', 'val', 'highway-fast-v0', 22.0, lanes_count=2,
@@ -108,12 +175,28 @@ SCENES = (
     _nominal('two-way-slow', 'val', 'two-way-v0', 18.0),
     _nominal('two-way-fast', 'test', 'two-way-v0', 22.0),
     # The other two intersection manoeuvres in train, as nuScenes' train scenes hold every kind
-    # of turn. Appended last so that the scenes above keep their run seeds.
+    # of turn.
     _nominal('intersection-straight-busy', 'train', 'intersection-v1', 9.0, destination='o2',
              initial_vehicle_count=7, spawn_probability=0.35),
     _nominal('intersection-right-quiet', 'train', 'intersection-v1', 9.0, destination='o3',
              initial_vehicle_count=4, spawn_probability=0.2),
+    # The second val and test scene of every environment.
+    _nominal('highway-3lane-sparse', 'val', 'highway-fast-v0', 25.0, lanes_count=3,
+             vehicles_count=15, vehicles_density=0.8),
+    _nominal('highway-2lane-dense', 'test', 'highway-fast-v0', 22.0, lanes_count=2,
+             vehicles_count=25, vehicles_density=1.4),
+    _nominal('merge-mid', 'val', 'merge-v0', 23.0),
+    _nominal('merge-slower', 'test', 'merge-v0', 21.0),
+    _nominal('roundabout-east-fast', 'val', 'roundabout-v0', 10.0, destination='exs'),
+    _nominal('roundabout-west-fast', 'test', 'roundabout-v0', 10.0, destination='wxs'),
+    _nominal('intersection-left-quiet', 'val', 'intersection-v1', 9.0, destination='o1',
+             initial_vehicle_count=4, spawn_probability=0.2),
+    _nominal('intersection-straight-test', 'test', 'intersection-v1', 9.0, destination='o2',
+             initial_vehicle_count=6, spawn_probability=0.3),
+    _nominal('two-way-mid', 'val', 'two-way-v0', 21.0),
+    _nominal('two-way-slower', 'test', 'two-way-v0', 19.0),
 )
+SCENES = critical_scenes() + NOMINAL_SCENES
 SCENES_BY_NAME = {s.name: s for s in SCENES}
 
 

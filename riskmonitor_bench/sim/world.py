@@ -23,7 +23,6 @@ except ModuleNotFoundError as error:
 
 ROUTE_LENGTH_M = 1500.0  # how far a route without destination is followed
 SPAWN_PERIOD_S = 1.0  # nominal intersection: highway-env spawns and clears traffic every second
-TWO_WAY_LANE_WIDTH_M = 4.0
 # highway-env's intersection environment overwrites these IDMVehicle class attributes; they
 # are restored before every environment so that no run depends on the runs before it.
 _IDM_CLASS_DEFAULTS = {k: getattr(IDMVehicle, k) for k in
@@ -105,14 +104,18 @@ class World:
         self._expert_class = None if expert is None else expert_class(expert)
         self._ids = {}
         self._next_spawn = SPAWN_PERIOD_S
-        self._drift = None
         self.actor = None
         old_ego = self.env.vehicle
         self.road.vehicles.remove(old_ego)
         getattr(self, '_build_' + scene.kind)(old_ego)
 
-    def _jitter(self, std):
-        return float(self.rng.normal(0.0, std)) if std > 0 else 0.0
+    def _jitter(self, scale):
+        """Return a jitter draw: normal with std `scale`, or uniform +-scale (NeuroNCAP's)."""
+        if scale <= 0:
+            return 0.0
+        if self.scene.jitter_uniform:
+            return float(self.rng.uniform(-scale, scale))
+        return float(self.rng.normal(0.0, scale))
 
     def _place_ego(self, lane_index, s, speed, destination=''):
         lane = self.network.get_lane(lane_index)
@@ -152,7 +155,7 @@ class World:
                     and s_ego - 30 < lane.local_coordinates(v.position)[0] < s_actor + 30)
             and np.linalg.norm(v.position - lane.position(s_ego, 0)) > 15]
         self._place_ego(lane_index, s_ego, self._ego_speed())
-        position = lane.position(s_actor, self._jitter(0.3))
+        position = lane.position(s_actor, self._jitter(sc.jitter_lateral_m))
         heading = lane.heading_at(s_actor) + self._jitter(sc.jitter_heading_rad)
         if sc.actor == 'obstacle':
             self.actor = Obstacle(self.road, position, heading)
@@ -162,24 +165,20 @@ class World:
             self.road.vehicles.append(self.actor)
 
     def _build_frontal(self, old_ego):
+        # NeuroNCAP's frontal target: an oncoming car in the ego lane, driving towards the ego
+        # at constant speed; unbraked, the two meet `meet_s` (jittered) into the run.
         sc = self.scene
         self.road.vehicles = []
-        s_ego = 30.0 + self._jitter(sc.jitter_start_m)
+        s_ego = 30.0
         speed = self._ego_speed()
         self._place_ego(('a', 'b', 1), s_ego, speed)
-        oncoming = self.network.get_lane(('b', 'a', 0))
-        gap = sc.gap_m + self._jitter(sc.jitter_start_m)
-        s_actor = oncoming.length - (s_ego + gap)
-        actor_speed = sc.actor_speed * (1.0 + self._jitter(sc.jitter_speed))
-        self.actor = Vehicle(self.road, oncoming.position(s_actor, 0.0), oncoming.heading_at(0),
-                             actor_speed)
+        ego_lane = self.network.get_lane(('a', 'b', 1))
+        meet_s = sc.meet_s + self._jitter(sc.jitter_timing_s)
+        s_actor = s_ego + (speed + sc.actor_speed) * meet_s + self._jitter(sc.jitter_start_m)
+        position = ego_lane.position(s_actor, self._jitter(sc.jitter_lateral_m))
+        heading = ego_lane.heading_at(s_actor) + np.pi + self._jitter(sc.jitter_heading_rad)
+        self.actor = Vehicle(self.road, position, heading, sc.actor_speed)
         self.road.vehicles.append(self.actor)
-        drift = np.radians(sc.drift_deg) + self._jitter(sc.jitter_heading_rad)
-        target_y = TWO_WAY_LANE_WIDTH_M + self._jitter(0.3)  # the ego lane's centre line
-        drift_s = target_y / (actor_speed * np.sin(drift))
-        meet_s = gap / (speed + actor_speed)
-        start = max(0.5, meet_s - sc.warning_s - drift_s + self._jitter(sc.jitter_timing_s))
-        self._drift = (start, drift, target_y)
 
     def _build_side(self, old_ego):
         sc = self.scene
@@ -201,13 +200,6 @@ class World:
 
     def step(self, dt):
         """Advance the simulation by dt seconds (the ego's action is set beforehand)."""
-        if self._drift is not None:
-            start, drift, target_y = self._drift
-            if self.time >= start:  # the oncoming actor (heading pi) steers towards +y
-                done = self.actor.position[1] >= target_y
-                self.actor.heading = np.pi if done else np.pi - drift
-                if done:
-                    self._drift = None
         self.road.act()
         self.road.step(dt)
         self.time += dt

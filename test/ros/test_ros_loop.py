@@ -22,7 +22,7 @@ from riskmonitor_ros.brake import brake_series, with_threshold
 from riskmonitor_ros.frame_scorer import RiskScorer
 from riskmonitor_ros.thresholds import checkpoint_threshold
 
-SCENE = 'stationary-2lane-obstacle-23'  # the risk crosses the default threshold: it brakes
+SCENE = 'stationary-00'  # an obstacle on a 2-lane road: the risk crosses the threshold, it brakes
 
 
 def _inprocess(records):

@@ -227,7 +227,10 @@ def _write_bag(path, stamps_s, runs=None, drop=None):
     rng = np.random.default_rng(0)
     with bag.BagWriter(path, custom_data=custom) as writer:
         for i, stamp_s in enumerate(stamps_s):
-            tensors = generate.frame_tensors(_output(i % 3, rng), float(i % 2))
+            out = _output(i % 3, rng)
+            steps = np.zeros(len(out.plan_waypoints))
+            steps[-1] = i % 2
+            tensors = generate.frame_tensors(out, float(i % 2), steps)
             if drop is not None and drop[0] == i:
                 del tensors[drop[1]]
             writer.write_frame(int(stamp_s * 1e9), tensors)

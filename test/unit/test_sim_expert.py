@@ -8,7 +8,7 @@ from riskmonitor_bench.sim.episode import run_episode
 from riskmonitor_bench.sim.expert import expert_class, YieldingIDMVehicle
 from riskmonitor_bench.sim.world import World
 
-SIDE = scenarios.scene('side-left-10-10')  # a car crossing the ego path, timed to meet it
+SIDE = scenarios.select('train', 'side')[0]  # a car crossing the ego path, timed to meet it
 SIDE_SEED = 0  # a run in which the crossing car comes into conflict with the ego
 
 
@@ -62,7 +62,8 @@ def test_yielding_expert_stops_but_never_reverses():
 
 def test_yielding_expert_ignores_the_car_ahead_in_its_lane():
     """IDM already follows the vehicle ahead; the yielding rule does not brake for it twice."""
-    world = World(scenarios.scene('stationary-2lane-20'), 0, expert='yielding')
+    scene = next(s for s in scenarios.select('train', 'stationary') if s.actor == 'vehicle')
+    world = World(scene, 0, expert='yielding')
     ego = world.ego
     assert np.dot(world.actor.position - ego.position, ego.direction) > 0
     assert ego.conflict_time() is None

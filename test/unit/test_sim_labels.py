@@ -80,3 +80,21 @@ def test_label_run_uses_the_true_future_and_what_exists_at_the_run_end():
     assert (losses > 0).all()
     losses = labels.label_run(plans, [car, empty, empty, empty], poses, to_ego_frame)
     assert losses.tolist() == [0.0, 0.0, 0.0]  # the car vanished: no true future collision
+
+
+def test_per_step_losses_sum_to_the_frame_loss_and_locate_the_first_overlap():
+    # A plan straight ahead at 5 m a step; one car parked 22 m ahead in the ego lane. The ego
+    # box (5 x 2 m, +1 m safety each side: half sizes 3.5 x 2) reaches the car's (2.5 x 1)
+    # when the waypoint is within 6 m of x = 22. Step 4 (x = 20) overlaps 4 m along x and 3 m
+    # across, step 5 (x = 25) 3 m along and 3 m across: the penetration is the smaller, 3 and
+    # 3. Steps 1-3 and 6 (x = 30, 8 m away) do not overlap.
+    plan = torch.tensor([[[5.0 * (t + 1), 0.0] for t in range(6)]], dtype=torch.float64)
+    boxes = torch.zeros(1, 1, 6, 5, dtype=torch.float64)
+    boxes[..., 0], boxes[..., 2], boxes[..., 3] = 22.0, 5.0, 2.0
+    valid = torch.ones(1, 1, 6, dtype=torch.bool)
+    steps = labels.collision_loss_steps(plan, boxes, valid)
+    assert steps[0].tolist() == pytest.approx([0.0, 0.0, 0.0, 3.0, 3.0, 0.0])
+    assert float(labels.collision_loss(plan, boxes, valid)[0]) == pytest.approx(6.0)
+    # The cumulative horizon labels: nothing within 1.5 s (3 steps), a collision within 2 s.
+    cumulative = steps.cumsum(-1)[0]
+    assert cumulative[2] == 0.0 and cumulative[3] > 0.0

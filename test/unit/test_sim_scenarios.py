@@ -4,7 +4,7 @@ import pytest
 
 from riskmonitor_bench.sim import scenarios
 from riskmonitor_bench.sim.perception import to_ego_frame
-from riskmonitor_bench.sim.world import TWO_WAY_LANE_WIDTH_M, World
+from riskmonitor_bench.sim.world import World
 
 
 def _actor_in_ego_frame(world):
@@ -49,19 +49,39 @@ def test_stationary_actor_stands_in_the_ego_lane_at_the_gap(scene):
     assert world.ego.speed == pytest.approx(scene.ego_speed, rel=0.3)
 
 
-@pytest.mark.parametrize('scene', scenarios.select('train', 'frontal'), ids=lambda s: s.name)
-def test_frontal_actor_comes_towards_the_ego_and_drifts_into_its_lane(scene):
+@pytest.mark.parametrize('scene', scenarios.select('test', 'frontal'), ids=lambda s: s.name)
+def test_frontal_target_comes_towards_the_ego_in_its_lane(scene):
     world = World(scene, seed=4)
     xy, heading = _actor_in_ego_frame(world)
     assert abs(abs(heading) - np.pi) < 0.1  # oncoming
-    assert xy[1] == pytest.approx(-TWO_WAY_LANE_WIDTH_M, abs=0.1)  # in the oncoming lane
-    lateral = []
+    assert abs(xy[1]) <= scene.jitter_lateral_m + 1e-9  # in the ego lane, NeuroNCAP's jitter
+    closing = scene.ego_speed + scene.actor_speed
+    assert abs(xy[0] / closing - scene.meet_s) < 1.5  # meets around meet_s
+    assert world.actor.speed == scene.actor_speed
     while world.time < scene.duration_s and not world.crashed:
         world.ego.act({'acceleration': 0.0, 'steering': 0.0})
         world.step(0.1)
-        lateral.append(world.actor.position[1])
-    assert max(lateral) > TWO_WAY_LANE_WIDTH_M - 1.0  # reached the ego lane
-    assert world.crashed  # an ego that does not react collides
+    assert world.crashed  # an ego that does not react collides within the run
+
+
+def test_scene_rule_counts_and_disjoint_splits():
+    counts = {(s.kind, s.split): 0 for s in scenarios.SCENES}
+    for s in scenarios.SCENES:
+        counts[s.kind, s.split] += 1
+    # NeuroNCAP's 10 stationary, 5 frontal and 5 side scenarios; val half of test.
+    assert [counts[k, 'test'] for k in scenarios.CRITICAL_KINDS] == [10, 5, 5]
+    assert [counts[k, 'val'] for k in scenarios.CRITICAL_KINDS] == [5, 3, 3]
+    assert counts['nominal', 'test'] >= 10 and counts['nominal', 'val'] >= 5
+    # The rule is a pure function of its seed: the table is what it says.
+    assert scenarios.critical_scenes() == scenarios.SCENES[:len(scenarios.critical_scenes())]
+    # Disjoint: no two scenes share their settings (a scene is its settings, not its name).
+    settings = [scenarios.settings_key(s) for s in scenarios.SCENES]
+    assert len(settings) == len(set(settings))
+    # Every frontal scene follows one of NeuroNCAP's files; the test ones use all five.
+    files = {(speed, lon, lat) for _, speed, lon, lat in scenarios.NEURONCAP_FRONTAL}
+    frontal = scenarios.select('test', 'frontal')
+    assert {(s.actor_speed, s.jitter_start_m, s.jitter_lateral_m) for s in frontal} == files
+    assert all(s.duration_s == 8.0 and s.jitter_uniform for s in frontal)
 
 
 @pytest.mark.parametrize('scene', scenarios.select('train', 'side'), ids=lambda s: s.name)
