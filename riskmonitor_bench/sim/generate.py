@@ -5,6 +5,8 @@ derived from (seed, split, set, k), so the bag is the same whatever the number o
 Frames are 0.5 s apart (the planner's 2 Hz) and runs are separated by a 10 s gap, so the
 gap-based sequence split of riskmonitor_ros.dataset keeps every run whole.
 """
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 import functools
 import json
 import multiprocessing
@@ -129,6 +131,8 @@ def imap_pool(fn, items, workers, initializer, initargs):
 
     Each process runs initializer(*initargs) first; with workers <= 1 this process does, and
     its torch thread count is restored afterwards (initializers set one thread per worker).
+    An error of fn or of the initializer is raised here; a worker that dies (killed, crashed,
+    or stopped while it started) raises BrokenProcessPool instead of hanging.
     """
     if workers <= 1:
         previous = torch.get_num_threads()
@@ -138,16 +142,47 @@ def imap_pool(fn, items, workers, initializer, initargs):
         finally:
             torch.set_num_threads(previous)
         return
-    with _CONTEXT.Pool(workers, _guarded_init, (initializer, *initargs)) as pool:
-        yield from pool.imap(functools.partial(_guarded_call, fn), items)
+    # Not multiprocessing.Pool: it replaces a dead worker and waits for ever for the task the
+    # worker held, and replaces for ever a worker that dies while it starts (before any
+    # initializer: in spawn's preparation, e.g. re-running a script's unguarded top level, or
+    # unpickling the initializer's arguments). The executor notices a dead worker and fails.
+    pool = ProcessPoolExecutor(workers, _CONTEXT, initializer=_guarded_init,
+                               initargs=(initializer, *initargs))
+    finished = False
+    try:
+        yield from pool.map(functools.partial(_guarded_call, fn), items)
+        finished = True
+    except BrokenProcessPool as err:
+        raise BrokenProcessPool(_BROKEN) from err
+    finally:
+        if not finished:  # an error or the caller stopped early: stop the workers now
+            _terminate(pool)
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+_BROKEN = ('a worker process of the pool died: killed (out of memory?), crashed, or it failed '
+           'while it started (a script that starts the pool runs again in every worker: '
+           "guard its top level with `if __name__ == '__main__':`); the worker's own error, "
+           'if it had one, is printed above')
+
+
+def _terminate(pool):
+    # Python 3.14 has ProcessPoolExecutor.terminate_workers; before it, its process table.
+    terminate = getattr(pool, 'terminate_workers', None)
+    if terminate is not None:
+        terminate()
+        return
+    for process in list((getattr(pool, '_processes', None) or {}).values()):
+        if process.is_alive():
+            process.terminate()
 
 
 _init_errors = []  # a worker's initializer error, raised again by its first task
 
 
 def _guarded_init(initializer, *initargs):
-    # A pool whose initializer raises replaces the dead worker for ever: the parent would hang.
-    # Keep the worker alive instead and fail its first task, which ends the pool in the parent.
+    # An initializer that raises breaks the executor with BrokenProcessPool, its error only in
+    # the worker's log. Keep the worker alive instead and fail its tasks with the error itself.
     try:
         initializer(*initargs)
     except Exception as err:  # noqa: B902 (any error: re-raised by the task below)
