@@ -1,4 +1,5 @@
 """riskmonitor bench: reproducible evaluations; `paper` runs the paper's on the benchmark world."""
+import argparse
 import json
 from pathlib import Path
 
@@ -6,6 +7,18 @@ from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.ros_context import TOOL_DOMAINS
 
 HELP = "Run the paper's evaluation (baselines, tables, ablations, closed loop) end to end."
+# The stages of riskmonitor_bench.evaluation.paper (not imported here: it needs the sim extra).
+STAGES = ('data', 'open_loop', 'per_set', 'regression', 'actionable', 'ablations',
+          'learning_curve', 'closed_loop')
+
+
+def _stages(text):
+    names = tuple(n.strip() for n in text.split(',') if n.strip())
+    unknown = [n for n in names if n not in STAGES]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f'unknown stages {unknown}; stages: '
+                                         + ', '.join(STAGES))
+    return names
 
 
 def add_arguments(parser):
@@ -17,15 +30,19 @@ def add_arguments(parser):
         description="Generate the benchmark world's bags, train RiskMonitor and LP-FCN, score "
                     'them and the RBD, GMM and MC Dropout baselines with bootstrap intervals, '
                     'run the ablations and the closed-loop braking test (one set through real '
-                    'ROS topics), and write results.json, report.md and plots to --out. The full '
-                    'run takes 25-40 min on 2 cores with native bf16 (AMX), about 50 min without; '
-                    '--quick runs every stage at CI scale (2-3 min).')
+                    'ROS topics), and write results.json, report.md and plots to --out. Stages: '
+                    + ', '.join(STAGES) + '; each writes stages/<name>.json, so a stage can '
+                    'be run again on its own once the stages before it have run. --quick runs '
+                    'every stage at CI scale (a few minutes); docs/performance.md has the full '
+                    "run's time per stage.")
     paper.add_argument('--out', type=Path, required=True, help='output directory')
     paper.add_argument('--quick', action='store_true',
                        help='tiny sizes: checks the whole chain, figures not meaningful')
     paper.add_argument('--seed', type=int, default=0, help='seed of every stage')
     paper.add_argument('--workers', type=argtypes.positive_int, default=2,
                        help='simulation worker processes (one core each)')
+    paper.add_argument('--stages', type=_stages, default=STAGES,
+                       help='comma-separated stages to run (the others are read from --out)')
     paper.add_argument('--reuse-data', action='store_true',
                        help='keep the bags of an earlier run in --out/data (same settings)')
     paper.add_argument('--overwrite', action='store_true',
@@ -42,15 +59,20 @@ def main(args):
     from riskmonitor_bench.evaluation import paper
     from riskmonitor_bench.sim import world  # noqa: F401  (here, not in a worker: the 'sim' extra)
 
-    if (args.out / 'results.json').exists() and not (args.overwrite or args.reuse_data):
+    if paper.STAGES != STAGES:
+        raise RuntimeError('cli/bench.py and evaluation/paper.py disagree on the stages')
+    fresh = 'data' in args.stages and not args.reuse_data
+    if (args.out / 'results.json').exists() and fresh and not args.overwrite:
         raise FileExistsError(f'{args.out} holds an earlier run; pass --overwrite (or '
-                              '--reuse-data to keep its bags)')
+                              '--reuse-data to keep its bags, or --stages to run some stages '
+                              'again)')
     make = paper.BenchSettings.quick if args.quick else paper.BenchSettings.full
     settings = make(seed=args.seed, workers=args.workers)
     results = paper.run(args.out, settings, progress=not args.quiet,
-                        reuse_data=args.reuse_data, quick=args.quick, domain_id=args.domain_id)
+                        reuse_data=args.reuse_data, quick=args.quick, domain_id=args.domain_id,
+                        stages=args.stages)
     print(f'wrote {args.out / "results.json"}, {args.out / "report.md"} and '
           f'{args.out / "plots"} in {results["timing_s"]["total"] / 60:.1f} min')
-    ros = results['ros_vs_inprocess']
-    print('ROS vs in-process: ' + json.dumps(ros))
+    if 'ros_vs_inprocess' in results:
+        print('ROS vs in-process: ' + json.dumps(results['ros_vs_inprocess']))
     return 0

@@ -6,8 +6,15 @@ import sys
 from ros_harness import next_domain_id, ros_env
 
 METHODS = {'RiskMonitor', 'LP-FCN', 'RBD', 'RBD (all modes)', 'GMM', 'MC Dropout'}
-POLICIES = {'planner', 'corridor', 'riskmonitor', 'oracle'}
+# Every closed-loop row brakes through the node's brake policy; the planner and U-opt are the
+# bases, the monitor also brakes on top of U-opt.
+POLICIES = {'planner', 'uopt', 'corridor', 'oracle', 'riskmonitor', 'lpfcn', 'rbd', 'gmm',
+            'uopt+riskmonitor'}
 MODE_POLICIES = {'riskmonitor[false_alarm]', 'riskmonitor[miss]'}
+PER_FRAME = {f'{p}[per_frame]' for p in ('corridor', 'oracle', 'riskmonitor', 'lpfcn', 'rbd',
+                                         'gmm')}
+STAGES = ('data', 'open_loop', 'per_set', 'regression', 'actionable', 'ablations',
+          'learning_curve', 'closed_loop')
 
 
 def test_quick_paper_benchmark_end_to_end(tmp_path):
@@ -24,7 +31,7 @@ def test_quick_paper_benchmark_end_to_end(tmp_path):
     for set_results in results['open_loop'].values():
         assert set(set_results) == METHODS
         for method, entry in set_results.items():
-            for key in ('auroc', 'ap', 'pr30', 'pr50', 'pr70', 'pr100'):
+            for key in ('auroc', 'ap', 'pr30', 'pr50', 'pr70', 'pr100', 'pr30_interp'):
                 assert 0.0 <= entry[key] <= 1.0, (method, key)
                 low, high = entry['ci'][key]
                 assert low <= high
@@ -37,6 +44,28 @@ def test_quick_paper_benchmark_end_to_end(tmp_path):
             assert 0.0 <= entry['collision_rate'] <= 1.0 and 0.0 <= entry['ncap_score'] <= 5.0
     assert POLICIES <= set(results['false_brake_rate']) <= POLICIES | MODE_POLICIES
     assert results['false_brake_rate']['planner'] == 0.0  # the planner alone never brakes
+    for by_policy in results['closed_loop_per_frame'].values():
+        assert set(by_policy) == PER_FRAME
+    assert set(results['oracle_ceiling']) == {'stationary', 'frontal', 'side'}
+    reduction = results['closed_loop_reductions']['riskmonitor']
+    assert set(reduction) == {'vs_planner', 'vs_uopt', 'vs_corridor'}
+    assert 'min_hold_s' in results['brake_settings']
+    # Open loop per scenario type, and paired differences RiskMonitor minus each baseline.
+    assert {'stationary', 'frontal', 'side'} <= set(results['open_loop_by_type']['critical'])
+    for set_name in ('nominal', 'critical'):
+        assert set(results['paired'][set_name]) == METHODS - {'RiskMonitor'}
+        for entry in results['paired'][set_name].values():
+            assert {'difference', 'interval', 'excludes_zero'} <= set(entry['auroc'])
+        assert set(results['per_set'][set_name]) == {'RiskMonitor', 'LP-FCN',
+                                                     'RiskMonitor (pooled, shipped)'}
+        assert results['per_set'][set_name]['RiskMonitor']['focal_alpha'] == 0.5
+        assert set(results['regression'][set_name]) == {'classification', 'regression',
+                                                        'paired'}
+    points = results['learning_curve']['points']
+    assert {p['method'] for p in points} == {'RiskMonitor', 'LP-FCN'}
+    assert sorted({p['frames'] for p in points})[0] >= 150
+    for name in STAGES:
+        assert (out / 'stages' / f'{name}.json').exists(), name
     # The balanced critical test set meets the integer program's share.
     critical = results['data']['test_critical']
     assert 0.46 <= critical['balance']['collision_share'] <= 0.54
@@ -62,5 +91,15 @@ def test_quick_paper_benchmark_end_to_end(tmp_path):
     assert '| RiskMonitor |' in report and 'Closed loop' in report
     assert '## Calibration' in report and '## Threshold modes' in report
     for plot in ('pr_curves_nominal', 'pr_curves_critical', 'closed_loop_collision_rate',
-                 'ablations'):
+                 'ablations', 'learning_curve'):
         assert (out / 'plots' / f'{plot}.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    # One stage again on its own: it reads the others from --out and rewrites results.json.
+    before = (out / 'stages' / 'ablations.json').read_text()
+    again = subprocess.run(
+        [sys.executable, '-m', 'riskmonitor_ros.cli.main', 'bench', 'paper', '--quick',
+         '--out', str(out), '--stages', 'regression', '--quiet'],
+        env=ros_env(domain), capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
+    assert (out / 'stages' / 'ablations.json').read_text() == before
+    rerun = json.loads((out / 'results.json').read_text())
+    assert rerun['stages_run'] == ['regression'] and rerun['ablations'] == results['ablations']

@@ -8,17 +8,19 @@ import torch
 
 from riskmonitor_ros import bag, dataset
 from riskmonitor_bench import resources
-from riskmonitor_bench.sim import generate
+from riskmonitor_bench.sim import generate, scenarios
 from riskmonitor_bench.sim.perception import PerceptionConfig
 
-ALL_TOPICS = bag.TOKEN_TOPICS + bag.PREDICTION_TOPICS
+ALL_TOPICS = bag.TOKEN_TOPICS + bag.PREDICTION_TOPICS + (bag.COLLISION_LOSS_STEPS_TOPIC,)
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _generate(path, workers=1, seed=0, runs=4):
-    return generate.generate_bag(path, 'val', 'all', runs, resources.PLANNER_PATH, seed=seed,
-                                 workers=workers, progress=False,
-                                 perception=PerceptionConfig(max_agents=3))
+def _generate(path, workers=1, seed=0, runs=1):
+    # `runs` runs of the first val scene of every kind.
+    scenes = {scenarios.select('val', kind)[0].name: runs for kind in scenarios.KINDS}
+    return generate.write_runs_bag(path, generate.scene_run_specs('val', scenes, seed),
+                                   resources.PLANNER_PATH, workers=workers, progress=False,
+                                   perception=PerceptionConfig(max_agents=3))
 
 
 def _frames(path):
@@ -42,6 +44,10 @@ def test_bag_holds_every_topic_with_consistent_shapes(small_bag):
         assert t[bag.PLAN_TOKEN_TOPIC].shape == (1, 256)
         assert t[bag.MOTION_TOKENS_TOPIC].shape == (n_a * 6, 256)
         assert t[bag.COLLISION_LOSS_TOPIC].shape == (1, 1)
+        steps = t[bag.COLLISION_LOSS_STEPS_TOPIC]
+        assert steps.shape == (1, 6) and (steps >= 0).all()
+        assert float(steps.sum()) == pytest.approx(float(t[bag.COLLISION_LOSS_TOPIC][0, 0]),
+                                                   rel=1e-5, abs=1e-6)
         assert t[bag.PLAN_WAYPOINTS_TOPIC].shape == (6, 2)
         assert t[bag.AGENT_TRAJECTORIES_TOPIC].shape == (n_a * 6, 12)
         assert t[bag.MODE_SCORES_TOPIC].shape == (n_a, 6)
