@@ -215,3 +215,18 @@ def test_summarize_closed_loop():
     assert summary['false_brake_rate'] == {'planner': 0.0, 'oracle': pytest.approx(0.1)}
     assert summary['speed_loss'] == {'planner': 0.0, 'oracle': pytest.approx(2.0)}
     assert summary['runs']['stationary'] == {'planner': 2, 'oracle': 2}
+
+
+def test_frontal_scenes_are_winnable_the_oracle_ceiling():
+    # A scene no policy can pass measures nothing about braking: braking on the true label,
+    # through the same brake policy as every other row, avoids most frontal runs, while the
+    # planner alone drives into the oncoming car.
+    scenes = [s.name for s in scenarios.select('test', 'frontal')]
+    records = closed_loop.run_closed_loop('test', 'frontal', 1, ('planner', 'oracle'),
+                                          workers=1, progress=False, scenes=scenes)
+    oracle = [r for r in records if r['policy'] == 'oracle']
+    planner = [r for r in records if r['policy'] == 'planner']
+    assert len(oracle) == len(planner) == 5
+    assert sum(r['collided'] for r in oracle) <= 1
+    assert sum(r['collided'] for r in planner) >= 4
+    assert all(r['braked_frames'] > 0 for r in oracle)
