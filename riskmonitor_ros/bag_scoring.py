@@ -43,6 +43,7 @@ class BagScores:
     member_risk: np.ndarray  # (E, F) float32
     brake: np.ndarray  # (F,) bool
     report: bag.ReadReport
+    shift_score: np.ndarray = None  # (F,) float32, NaN for a checkpoint without shift statistics
 
     @property
     def labelled(self):
@@ -205,6 +206,19 @@ def _predict(model, batch, device):
     return risk.cpu().numpy(), members.cpu().numpy()
 
 
+def _shift_scores(shift_model, batch):
+    """Return the (B,) shift score of a padded batch's frames (NaN without a shift model)."""
+    if shift_model is None:
+        return np.full(len(batch.n_agents), np.nan, np.float32)
+    motion = batch.motion_tokens.float().numpy()  # (B, A, N_m, d)
+    valid = (np.arange(motion.shape[1]) < batch.n_agents[:, None]).astype(np.float32)
+    # The mean motion token over the frame's agents and modes, as shift.frame_features.
+    summed = np.einsum('ba,bamd->bd', valid, motion)
+    count = np.maximum(batch.n_agents * motion.shape[2], 1)[:, None].astype(np.float32)
+    features = np.concatenate([batch.plan_token.astype(np.float32), summed / count], axis=1)
+    return shift_model.score(features).astype(np.float32)
+
+
 @dataclass
 class FrameScores:
     """Per-frame model outputs of some frames, before the brake policy."""
@@ -214,6 +228,7 @@ class FrameScores:
     collision_loss: np.ndarray  # (F,) float32
     risk: np.ndarray  # (F,) float32
     member_risk: np.ndarray  # (E, F) float32
+    shift_score: np.ndarray  # (F,) float32, NaN without shift statistics
 
     @classmethod
     def concatenate(cls, items, n_members):
@@ -221,7 +236,8 @@ class FrameScores:
         columns = list(zip(*map(dataclasses.astuple, items)))
         if not columns:
             return cls(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.float32),
-                       np.zeros(0, np.float32), np.zeros((n_members, 0), np.float32))
+                       np.zeros(0, np.float32), np.zeros((n_members, 0), np.float32),
+                       np.zeros(0, np.float32))
         return cls(*(np.concatenate(c, axis=-1) for c in columns))
 
 
@@ -232,12 +248,13 @@ def score_batches(model, batches, precision, device='cpu', progress=None, prefet
     prefetch reads the next batch on a worker thread while the model scores this one; without
     it, reading and scoring take turns on one thread (a worker process of scoring_pool).
     """
+    shift_model = getattr(model, 'shift', None)  # checkpoint.load_checkpoint's
     model = inference_model(model, precision)
     parts = []
     for batch in _prefetch(batches) if prefetch else batches:
         risk, members = _predict(model, batch, device)
         parts.append(FrameScores(batch.stamp_ns, batch.n_agents, batch.collision_loss, risk,
-                                 members))
+                                 members, _shift_scores(shift_model, batch)))
         if progress is not None:
             progress.update(len(risk))
     return FrameScores.concatenate(parts, model.cfg.n_members)
@@ -273,7 +290,8 @@ def with_brakes(path, frames, report, settings):
     sequence = dataset.sequence_ids(frames.stamp_ns, settings.sequence_gap_s)
     return BagScores(Path(path), frames.stamp_ns, sequence, frames.n_agents,
                      frames.collision_loss, frames.risk, frames.member_risk,
-                     brake_decisions(frames.risk, frames.stamp_ns, settings), report)
+                     brake_decisions(frames.risk, frames.stamp_ns, settings), report,
+                     frames.shift_score)
 
 
 def _stats(risk, braked, onsets, sequences):
@@ -317,13 +335,18 @@ def summarize(results):
     return {'bags': per_bag, 'all': overall}
 
 
-def write_csv(results, path):
-    """Write one row per frame: bag, stamp_ns, sequence, n_agents, label, risks, brake."""
+def write_csv(results, path, shift_threshold=None):
+    """Write one row per frame: bag, stamp_ns, sequence, n_agents, label, risks, brake, shift.
+
+    shift_score is empty for a checkpoint without shift statistics; `shifted` says whether it
+    is over shift_threshold (the checkpoint's warning level; empty without one).
+    """
     n_members = results[0].member_risk.shape[0]
     with open(path, 'w', newline='') as f:
         writer = csv.writer(f)
         writer.writerow(['bag', 'stamp_ns', 'sequence', 'n_agents', 'label', 'risk']
-                        + [f'member_{i}_risk' for i in range(n_members)] + ['brake'])
+                        + [f'member_{i}_risk' for i in range(n_members)]
+                        + ['brake', 'shift_score', 'shifted'])
         for r in results:
             labels = r.labels.astype(int).astype(str) if r.labelled else np.full(r.risk.size, '')
             columns = [itertools.repeat(str(r.path)), r.stamp_ns.tolist(), r.sequence.tolist(),
@@ -331,6 +354,11 @@ def write_csv(results, path):
                        [f'{x:.6f}' for x in r.risk.tolist()]]
             columns += [[f'{x:.6f}' for x in m.tolist()] for m in r.member_risk]
             columns.append(r.brake.astype(int).tolist())
+            shift = (np.full(r.risk.size, np.nan) if r.shift_score is None
+                     else r.shift_score.astype(np.float64))
+            columns.append(['' if np.isnan(x) else f'{x:.6g}' for x in shift.tolist()])
+            columns.append(['' if np.isnan(x) or shift_threshold is None
+                            else str(int(x > shift_threshold)) for x in shift.tolist()])
             writer.writerows(zip(*columns))
 
 

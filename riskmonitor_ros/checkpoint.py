@@ -114,6 +114,7 @@ def load_checkpoint(path, device='cpu'):
     model.load_state_dict({k: v.float() if v.is_floating_point() else v
                            for k, v in state.items()})
     model.calibration = record.calibration  # predict_risk returns calibrated risks
+    model.shift = record.shift  # offline scoring gives each frame's shift score
     return model.to(device).eval(), record
 
 

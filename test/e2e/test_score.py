@@ -246,3 +246,26 @@ def test_a_bad_bag_in_a_worker_is_one_line_naming_it(files, tmp_path, capsys):
                  '--out', str(tmp_path / 'o'), '--workers', '2', '--quiet']) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'garbage.mcap' in err[0], err
+
+
+def test_score_gives_each_frame_its_shift_score(tmp_path):
+    # The bundled checkpoint carries shift statistics: each frame's score in frames.csv is the
+    # node's (RiskScorer.shift_score on that frame's tokens), in one process and in workers.
+    from riskmonitor_ros.frame_scorer import RiskScorer
+    from riskmonitor_ros.resources import DEFAULT_CHECKPOINT, SOURCE_BAGS
+
+    path = SOURCE_BAGS / 'sample_test'
+    scorer = RiskScorer(DEFAULT_CHECKPOINT)
+    expected = [scorer.shift_score(f.tensors[bag.PLAN_TOKEN_TOPIC][0],
+                                   f.tensors[bag.MOTION_TOKENS_TOPIC].reshape(
+                                       -1, scorer.model.cfg.n_modes, scorer.model.cfg.d))
+                for f in bag.iter_frames(path)]
+    threshold = scorer.record.shift.threshold
+    for workers in ('1', '2'):
+        out = tmp_path / workers
+        assert main(['score', str(DEFAULT_CHECKPOINT), str(path), '--out', str(out),
+                     '--precision', 'fp32', '--workers', workers, '--no-plots',
+                     '--quiet']) == 0
+        rows = _rows(out / 'frames.csv')
+        assert [float(r['shift_score']) for r in rows] == pytest.approx(expected, rel=1e-4)
+        assert [r['shifted'] for r in rows] == [str(int(x > threshold)) for x in expected]
