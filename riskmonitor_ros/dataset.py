@@ -33,6 +33,16 @@ class TokenDataset:
     sequence: np.ndarray  # (F,) int64, unique over the whole dataset
     bag_paths: list = field(default_factory=list)
     fingerprint: str = ''
+    # (F, N_T) float32, the collision loss at each plan step (bag.COLLISION_LOSS_STEPS_TOPIC);
+    # NaN rows where a frame has none, (F, 0) when no frame has any. None: no frame has any.
+    collision_loss_steps: np.ndarray = None
+
+    def __post_init__(self):
+        if self.collision_loss_steps is None:
+            self.collision_loss_steps = np.full((len(self), 0), np.nan, np.float32)
+        if self.collision_loss_steps.shape[0] != len(self):
+            raise ValueError(f'collision_loss_steps has {self.collision_loss_steps.shape[0]} '
+                             f'rows for {len(self)} frames')
 
     @property
     def labels(self):
@@ -52,6 +62,13 @@ class TokenDataset:
     def __len__(self):
         return self.plan_token.shape[0]
 
+    @property
+    def has_loss_steps(self):
+        """Return (F,) bool: whether each frame has its per-step collision loss."""
+        if self.collision_loss_steps.shape[1] == 0:
+            return np.zeros(len(self), dtype=bool)
+        return ~np.isnan(self.collision_loss_steps[:, 0])  # a row is all NaN or all finite
+
     def n_agents(self):
         """Return N_a per frame."""
         return np.diff(self.offsets)
@@ -67,7 +84,8 @@ class TokenDataset:
             offsets=np.r_[0, np.cumsum(counts)].astype(np.int64),
             collision_loss=self.collision_loss[index], stamp_ns=self.stamp_ns[index],
             bag_index=self.bag_index[index], sequence=self.sequence[index],
-            bag_paths=list(self.bag_paths), fingerprint=self.fingerprint)
+            bag_paths=list(self.bag_paths), fingerprint=self.fingerprint,
+            collision_loss_steps=self.collision_loss_steps[index])
 
     def batch(self, index, a_max=None):
         """Return padded tensors (plan (B, d), motion (B, A, N_m, d), mask (B, A), labels (B,)).
@@ -135,6 +153,64 @@ def check_frame(path, frame, d, n_modes):
     return plan, motion, loss
 
 
+def check_loss_steps(path, matrix, stamp_ns, loss, n_steps=None):
+    """Return the (N_T,) per-step collision loss of a 1 x N_T tensor, validated.
+
+    The steps must be finite and >= 0, N_T wide when n_steps is given, and sum to the frame's
+    collision loss (relative 1e-4, absolute 1e-6), positive exactly where the loss is: the
+    longest horizon's label is then the frame's label. Raises bag.BagError naming the file,
+    topic and stamp.
+    """
+    topic = bag.COLLISION_LOSS_STEPS_TOPIC
+    steps = np.asarray(matrix, dtype=np.float32)
+    if steps.ndim != 2 or steps.shape[0] != 1 or steps.shape[1] < 1:
+        what = f'collision loss steps are {" x ".join(map(str, steps.shape))}, expected 1 x N_T'
+    elif n_steps is not None and steps.shape[1] != n_steps:
+        what = (f'collision loss steps are 1 x {steps.shape[1]}, expected 1 x {n_steps} as in '
+                'the frames before')
+    elif not np.isfinite(steps).all():
+        what = 'collision loss steps are not all finite'
+    elif (steps < 0).any():
+        what = f'collision loss steps have a negative value, {float(steps.min())}'
+    elif not np.isnan(loss) and (
+            not np.isclose(steps.sum(dtype=np.float64), loss, rtol=1e-4, atol=1e-6)
+            or bool((steps > 0).any()) != (loss > 0)):
+        what = (f'collision loss steps sum to {steps.sum(dtype=np.float64):.9g}, but the '
+                f'collision loss is {loss:.9g}')
+    else:
+        return steps[0]
+    raise bag.BagError(f'{path}: {tokens.TokenContractError(what, topic, stamp_ns)}')
+
+
+def horizon_labels(dataset, horizon_steps, index=None):
+    """Return (F, H) bool: a collision within each horizon, sum(loss steps[:k]) > 0 per k.
+
+    horizon_steps: increasing step counts, 1 to N_T (N_T steps cover the whole plan). Raises
+    ValueError when a frame (of `index`, default all) has no per-step loss.
+    """
+    index = np.arange(len(dataset)) if index is None else np.asarray(index)
+    missing = int((~dataset.has_loss_steps[index]).sum())
+    if missing:
+        raise ValueError(f'{missing} of {index.size} frames have no per-step collision loss '
+                         f'({bag.COLLISION_LOSS_STEPS_TOPIC}): horizon labels need it on every '
+                         'frame (bags recorded before it have none)')
+    steps = dataset.collision_loss_steps[index]
+    check_horizon_steps(horizon_steps, steps.shape[1])
+    within = np.logical_or.accumulate(steps > 0, axis=1)  # (F, N_T): a loss by step k
+    return within[:, np.asarray(horizon_steps, dtype=np.int64) - 1]
+
+
+def check_horizon_steps(horizon_steps, n_steps=None):
+    """Raise ValueError unless horizon_steps are increasing integers in 1..n_steps."""
+    values = list(horizon_steps)
+    if (not all(isinstance(k, (int, np.integer)) and not isinstance(k, bool) for k in values)
+            or any(k < 1 for k in values) or any(b <= a for a, b in zip(values, values[1:]))):
+        raise ValueError(f'horizon steps must be increasing positive integers, got {values}')
+    if n_steps is not None and values and values[-1] > n_steps:
+        raise ValueError(f'horizon of {values[-1]} steps is longer than the plan\'s '
+                         f'{n_steps} steps')
+
+
 def _store(motion, bf16):
     if not bf16:
         return motion
@@ -149,11 +225,14 @@ def load_dataset(bag_paths, d=None, n_modes=None, sequence_gap_s=SEQUENCE_GAP_S,
     d and N_m default to what the bags record in custom_data (d also to the first plan token).
     `bf16` keeps the motion tokens as bfloat16, half the memory, for bf16 training.
     A frame that lacks one of the three tensors is counted in `reports` (one bag.ReadReport per
-    bag, appended) and not loaded. A bag cut short (a killed recorder) is an error unless
-    allow_truncated, which loads the frames before the cut and flags the report. Raises
-    bag.BagError naming the file, topic and stamp.
+    bag, appended) and not loaded. The per-step collision loss (bag.COLLISION_LOSS_STEPS_TOPIC)
+    is optional: frames without it get a NaN row of collision_loss_steps. A bag cut short (a
+    killed recorder) is an error unless allow_truncated, which loads the frames before the cut
+    and flags the report. Raises bag.BagError naming the file, topic and stamp.
     """
     plans, motions, counts, losses, stamps, bag_ids, seqs = [], [], [], [], [], [], []
+    loss_steps = []  # (N_T,) per frame, None where it has none
+    n_steps = None  # N_T, fixed by the first frame that has the steps
     hasher = hashlib.sha256()
     seq_base = 0
     for b, path in enumerate(bag_paths):
@@ -161,17 +240,28 @@ def load_dataset(bag_paths, d=None, n_modes=None, sequence_gap_s=SEQUENCE_GAP_S,
         d, n_modes = bag_geometry(info, path, d, n_modes)
         report = bag.ReadReport()
         bag_stamps = []
-        for frame in bag.iter_frames(path, report=report, allow_truncated=allow_truncated):
+        topics, late_steps = _frame_topics(path, info, allow_truncated)
+        for frame in bag.iter_frames(path, topics, report=report,
+                                     allow_truncated=allow_truncated):
             d = d if d is not None else frame.tensors[bag.PLAN_TOKEN_TOPIC].shape[-1]
             plan, motion, loss = check_frame(path, frame, d, n_modes)
+            steps = frame.tensors.get(bag.COLLISION_LOSS_STEPS_TOPIC)
+            if late_steps is not None:
+                steps = late_steps.get(frame.stamp_ns)
+            if steps is not None:
+                steps = check_loss_steps(path, steps, frame.stamp_ns, loss, n_steps)
+                n_steps = steps.size
             plans.append(plan)
             motions.append(_store(motion, bf16))
             counts.append(motion.shape[0])
             losses.append(loss)
+            loss_steps.append(steps)
             bag_stamps.append(frame.stamp_ns)
             hasher.update(frame.stamp_ns.to_bytes(8, 'little', signed=True))
             hasher.update(plan.tobytes())
             hasher.update(np.float32(loss).tobytes())
+            if steps is not None:  # frames without steps hash as they did before them
+                hasher.update(steps.tobytes())
             if progress is not None:
                 progress.update(1)
         if reports is not None:
@@ -194,7 +284,27 @@ def load_dataset(bag_paths, d=None, n_modes=None, sequence_gap_s=SEQUENCE_GAP_S,
         sequence=np.concatenate(seqs),
         bag_paths=[str(Path(p)) for p in bag_paths],
         fingerprint='sha256:' + hasher.hexdigest(),
+        collision_loss_steps=np.stack([np.full(n_steps or 0, np.nan, np.float32)
+                                       if s is None else s for s in loss_steps]),
     )
+
+
+def _frame_topics(path, info, allow_truncated):
+    """Return (topics to read frames of, {stamp: steps} read apart, or None) for a bag.
+
+    A bag with the steps on every frame (as many steps as losses; the benchmark world's) reads
+    them with the frame and requires them: they follow the loss at the same log time, and
+    iter_frames drops an optional topic that comes after its frame is complete. A bag with
+    them on some frames only reads them in a second pass, by stamp.
+    """
+    steps_topic = bag.COLLISION_LOSS_STEPS_TOPIC
+    n_steps = info.message_counts.get(steps_topic, 0)
+    if steps_topic not in info.topics or n_steps == 0:
+        return bag.TOKEN_TOPICS, None
+    if n_steps == info.message_counts.get(bag.COLLISION_LOSS_TOPIC):
+        return (*bag.TOKEN_TOPICS, steps_topic), None
+    return bag.TOKEN_TOPICS, {f.stamp_ns: f.tensors[steps_topic] for f in bag.iter_frames(
+        path, steps_topic, allow_truncated=allow_truncated)}
 
 
 def split_by_sequence(dataset, val_fraction, rng):
