@@ -13,6 +13,7 @@ import torch
 
 from riskmonitor_ros import bag, tokens
 from riskmonitor_ros.brake import SEQUENCE_GAP_S
+from riskmonitor_ros.model import check_horizon_steps
 
 # custom_data keys a token bag uses to describe the planner that produced it.
 META_D = 'riskmonitor.d'
@@ -198,17 +199,6 @@ def horizon_labels(dataset, horizon_steps, index=None):
     check_horizon_steps(horizon_steps, steps.shape[1])
     within = np.logical_or.accumulate(steps > 0, axis=1)  # (F, N_T): a loss by step k
     return within[:, np.asarray(horizon_steps, dtype=np.int64) - 1]
-
-
-def check_horizon_steps(horizon_steps, n_steps=None):
-    """Raise ValueError unless horizon_steps are increasing integers in 1..n_steps."""
-    values = list(horizon_steps)
-    if (not all(isinstance(k, (int, np.integer)) and not isinstance(k, bool) for k in values)
-            or any(k < 1 for k in values) or any(b <= a for a, b in zip(values, values[1:]))):
-        raise ValueError(f'horizon steps must be increasing positive integers, got {values}')
-    if n_steps is not None and values and values[-1] > n_steps:
-        raise ValueError(f'horizon of {values[-1]} steps is longer than the plan\'s '
-                         f'{n_steps} steps')
 
 
 def _store(motion, bf16):

@@ -6,6 +6,7 @@ a Python loop over members. Shapes: E members, B frames, A agents (padded), N_m 
 """
 from dataclasses import asdict, dataclass, fields
 import math
+from numbers import Integral
 
 import torch
 from torch import nn
@@ -22,6 +23,9 @@ INPUTS = ('plan+motion', 'plan', 'motion')
 # GEMM per member: bmm would first copy it E times, which at scoring batch sizes costs more than
 # the GEMMs (bf16 especially), while at the node's single frame E small GEMMs cost more than bmm.
 SHARED_GEMM_ROWS = 1024
+# The config fields of the time-to-collision horizons. A config without horizons is recorded
+# without them, as before they existed, so that older readers still load its checkpoints.
+HORIZON_FIELDS = ('horizon_steps', 'step_s', 'plan_steps')
 
 
 @dataclass
@@ -38,6 +42,11 @@ class ModelConfig:
     hidden_dim: int = 256  # width of the MLP fuser, the risk head and LP-FCN's hidden layer
     dropout: float = 0.1  # the planners' own dropout rate (paper, appendix A.1)
     inputs: str = 'plan+motion'  # RiskMonitor only: which tokens it reads, one of INPUTS
+    # Time-to-collision horizons, in plan steps: beside the risk, P(collision within k steps)
+    # for each k, e.g. (2, 4, 6). Empty: no horizons, the model of the paper.
+    horizon_steps: tuple = ()
+    step_s: float = 0.5  # seconds between plan steps: UniAD's and VAD's plans are at 2 Hz
+    plan_steps: int = 6  # N_T, steps of the plan the risk covers: 3 s, UniAD's and VAD's
 
     def __post_init__(self):
         if self.model not in MODEL_KINDS:
@@ -55,10 +64,32 @@ class ModelConfig:
             raise ValueError(f'd ({self.d}) must be divisible by n_heads ({self.n_heads})')
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f'dropout must be in [0, 1), got {self.dropout}')
+        if not isinstance(self.plan_steps, int) or self.plan_steps < 1:
+            raise ValueError(f'plan_steps must be a positive integer, got {self.plan_steps}')
+        check_horizon_steps(self.horizon_steps, self.plan_steps)
+        self.horizon_steps = tuple(map(int, self.horizon_steps))  # a list, read from JSON
+        if not self.step_s > 0:
+            raise ValueError(f'step_s must be positive, got {self.step_s}')
+
+    @property
+    def horizon_s(self):
+        """Return the horizons in seconds."""
+        return tuple(k * self.step_s for k in self.horizon_steps)
+
+    @property
+    def n_horizon_outputs(self):
+        """Return how many horizons have an output of their own: those shorter than the plan."""
+        return sum(k < self.plan_steps for k in self.horizon_steps)
 
     def to_dict(self):
         """Return the config as a JSON-ready dict."""
-        return asdict(self)
+        values = asdict(self)
+        if self.horizon_steps:
+            values['horizon_steps'] = list(self.horizon_steps)
+        else:
+            for name in HORIZON_FIELDS:
+                del values[name]
+        return values
 
     @classmethod
     def from_dict(cls, values):
@@ -68,6 +99,17 @@ class ModelConfig:
         if unknown:
             raise ValueError(f'unknown model config keys: {sorted(unknown)}')
         return cls(**values)
+
+
+def check_horizon_steps(horizon_steps, plan_steps=None):
+    """Raise ValueError unless horizon_steps are increasing integers in 1..plan_steps."""
+    values = list(horizon_steps)
+    if (not all(isinstance(k, Integral) and not isinstance(k, bool) for k in values)
+            or any(k < 1 for k in values) or any(b <= a for a, b in zip(values, values[1:]))):
+        raise ValueError(f'horizon steps must be increasing positive integers, got {values}')
+    if plan_steps is not None and values and values[-1] > plan_steps:
+        raise ValueError(f'a horizon of {values[-1]} steps is longer than the plan\'s '
+                         f'{plan_steps} steps')
 
 
 class EnsembleLinear(nn.Module):
@@ -163,8 +205,15 @@ class RiskMonitor(nn.Module):
         self.head_in = EnsembleLinear(e, d, cfg.hidden_dim)
         self.head_out = EnsembleLinear(e, cfg.hidden_dim, 1)
         self.dropout = nn.Dropout(cfg.dropout)
+        if cfg.n_horizon_outputs:  # created last: the other weights initialise as without it
+            self.horizon_out = EnsembleLinear(e, cfg.hidden_dim, cfg.n_horizon_outputs)
 
     def forward(self, plan_token, motion_tokens, agent_mask, mixup=None):
+        """Return the collision logits (E, B) of every member."""
+        return self.forward_all(plan_token, motion_tokens, agent_mask, mixup)[0]
+
+    def forward_all(self, plan_token, motion_tokens, agent_mask, mixup=None):
+        """Return (collision logits (E, B), horizon logits (E, B, H)) of one pass."""
         # plan_token (E, B, d), motion_tokens (E, B, A, N_m, d), agent_mask (E, B, A);
         # mixup: optional (lambda (E,), partner permutation (E, B)) from imbalance.draw_mixup
         if self.cfg.inputs == 'plan':
@@ -188,7 +237,29 @@ class RiskMonitor(nn.Module):
         for layer in self.layers:
             x = layer(x, agents, mask)
         x = self.dropout(F.relu(self.head_in(x)))
-        return self.head_out(x).squeeze(-1)  # (E, B) logits
+        return head_logits(self, self.head_out, x)
+
+
+def head_logits(model, out_layer, x):
+    """Return (logits (E, B), horizon logits (E, B, H)) of a model's last hidden layer x (E, B, .).
+
+    A horizon's logit is the main logit less the softplus of its own output and of every
+    longer horizon's, so that by construction the horizon risks never decrease with the
+    horizon (a collision within 1 s is one within 2 s) and never exceed the risk. A horizon of
+    the whole plan is the same event as the risk (dataset.check_loss_steps makes their labels
+    equal), so it is the main logit itself, not an output of its own.
+    """
+    cfg = model.cfg
+    logit = out_layer(x).squeeze(-1)
+    plan = logit.unsqueeze(-1)  # (E, B, 1)
+    if cfg.n_horizon_outputs:  # log-odds from each shorter horizon up to the plan
+        gaps = F.softplus(model.horizon_out(x)).flip(-1).cumsum(-1).flip(-1)  # (E, B, H')
+        horizons = plan - gaps
+    else:
+        horizons = plan[..., :0]
+    if len(cfg.horizon_steps) > cfg.n_horizon_outputs:
+        horizons = torch.cat([horizons, plan], dim=-1)
+    return logit, horizons
 
 
 class LPFCN(nn.Module):
@@ -200,12 +271,20 @@ class LPFCN(nn.Module):
         self.fc1 = EnsembleLinear(cfg.n_members, cfg.d, cfg.hidden_dim)
         self.fc2 = EnsembleLinear(cfg.n_members, cfg.hidden_dim, 1)
         self.dropout = nn.Dropout(cfg.dropout)
+        if cfg.n_horizon_outputs:
+            self.horizon_out = EnsembleLinear(cfg.n_members, cfg.hidden_dim,
+                                              cfg.n_horizon_outputs)
 
     def forward(self, plan_token, motion_tokens=None, agent_mask=None, mixup=None):
+        """Return the collision logits (E, B) of every member."""
+        return self.forward_all(plan_token, motion_tokens, agent_mask, mixup)[0]
+
+    def forward_all(self, plan_token, motion_tokens=None, agent_mask=None, mixup=None):
+        """Return (collision logits (E, B), horizon logits (E, B, H)) of one pass."""
         # plan_token (E, B, d); the motion arguments are accepted and ignored
         if mixup is not None:
             plan_token = mix(plan_token, *mixup)
-        return self.fc2(self.dropout(F.relu(self.fc1(plan_token)))).squeeze(-1)  # (E, B)
+        return head_logits(self, self.fc2, self.dropout(F.relu(self.fc1(plan_token))))
 
 
 def build_model(cfg):

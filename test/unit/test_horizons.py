@@ -1,8 +1,12 @@
 """Time-to-collision horizons: labels from per-step collision losses, model, training, folding."""
 import numpy as np
 import pytest
+import torch
 
 from riskmonitor_ros import bag, dataset, resources
+from riskmonitor_ros.checkpoint import weights_digest
+from riskmonitor_ros.model import broadcast_members, build_model, ModelConfig
+from riskmonitor_ros.training import train_ensemble, TrainSettings
 
 D, N_MODES = 16, 2
 STEP_NS = 500_000_000
@@ -15,6 +19,61 @@ STEP_ROWS = [
     ([0, 1e-3, 0, 0, 0, 0], [True, True, True]),
     ([0, 0, 0, 2, 0, 0], [False, True, True]),
 ]
+
+
+TINY = dict(d=D, n_modes=N_MODES, n_members=3, n_heads=2, ffn_dim=32, hidden_dim=16)
+# The keys of a config before horizons: a model without them is recorded the same way.
+CONFIG_KEYS = {'model', 'd', 'n_modes', 'n_members', 'n_layers', 'n_heads', 'ffn_dim',
+               'hidden_dim', 'dropout', 'inputs'}
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def _inputs(b=6, a=4, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    mask = torch.rand(b, a, generator=g) < 0.7
+    return (torch.randn(b, D, generator=g), torch.randn(b, a, N_MODES, D, generator=g), mask)
+
+
+def _pushed(model, seed=1):
+    """Return the model with weights pushed far from their initialisation, in eval mode."""
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for p in model.parameters():
+            p.add_(torch.randn(p.shape, generator=g) * 0.5)
+    return model.eval()
+
+
+# Weights after training without horizons, recorded from the commit before them (torch
+# 2.13.0+cpu, AVX2, one thread): training without horizons must stay bit for bit the same.
+# Another torch build or CPU kernel may round differently; the test then skips (re-record the
+# digests there from that commit).
+REFERENCE_BUILD = ('2.13.0+cpu', 'AVX2')
+REFERENCE_WEIGHTS = {
+    ('riskmonitor', None): 'f09f2873b7d06099190da4b81d72abc9fc4ee8ac8011909fae67f58699757f1b',
+    ('lpfcn', None): 'd70f42e167211500495b4a7fc362243398aa64750552c72d811a24758f73ad81',
+    ('riskmonitor', 0.3): '09ac5a2bd801bee1cbba38951fb4873ebee682fc4bb6311aae31a60c889428d8',
+}
+
+
+def _synthetic_dataset(frames=96, seed=0, steps=None):
+    """Random tokens, one collision frame in four; per-step losses when given (F, N_T)."""
+    rng = np.random.default_rng(seed)
+    counts = rng.integers(0, 4, frames)
+    return dataset.TokenDataset(
+        plan_token=rng.normal(size=(frames, D)).astype(np.float32),
+        motion_tokens=rng.normal(size=(counts.sum(), N_MODES, D)).astype(np.float32),
+        offsets=np.r_[0, np.cumsum(counts)].astype(np.int64),
+        collision_loss=(np.arange(frames) % 4 == 0).astype(np.float32),
+        stamp_ns=np.arange(frames, dtype=np.int64) * STEP_NS,
+        bag_index=np.zeros(frames, np.int32), sequence=np.arange(frames) // 16,
+        collision_loss_steps=steps)
 
 
 def _write_bag(path, rows, with_steps=None, loss=None, seed=0):
@@ -92,3 +151,72 @@ def test_horizon_steps_are_checked(tmp_path, horizons):
     data = dataset.load_dataset([_write_bag(tmp_path / 'steps', [r for r, _ in STEP_ROWS])])
     with pytest.raises(ValueError, match='horizon'):
         dataset.horizon_labels(data, horizons)
+
+
+def test_a_config_without_horizons_is_recorded_and_built_as_before():
+    cfg = ModelConfig(**TINY)
+    assert set(cfg.to_dict()) == CONFIG_KEYS
+    assert ModelConfig.from_dict(cfg.to_dict()) == cfg
+    assert not any('horizon' in k for k in build_model(cfg).state_dict())
+
+
+def test_a_config_with_horizons_says_what_they_mean_and_round_trips():
+    cfg = ModelConfig(**TINY, horizon_steps=[2, 4, 6])
+    assert cfg.horizon_steps == (2, 4, 6) and cfg.horizon_s == (1.0, 2.0, 3.0)
+    assert cfg.n_horizon_outputs == 2  # the whole plan's horizon is the risk itself
+    data = cfg.to_dict()
+    assert data['horizon_steps'] == [2, 4, 6] and data['step_s'] == 0.5
+    assert data['plan_steps'] == 6
+    assert ModelConfig.from_dict(data) == cfg
+    assert build_model(cfg).state_dict()['horizon_out.weight'].shape == (3, 16, 2)
+
+
+@pytest.mark.parametrize('values', [dict(horizon_steps=(2, 8)), dict(horizon_steps=(3, 1)),
+                                    dict(horizon_steps=(0,)), dict(horizon_steps=(True,)),
+                                    dict(step_s=0.0), dict(plan_steps=0)])
+def test_invalid_horizons_are_refused(values):
+    with pytest.raises(ValueError):
+        ModelConfig(**TINY, **values)
+
+
+@pytest.mark.parametrize('kind', ['riskmonitor', 'lpfcn'])
+@pytest.mark.parametrize('horizons', [(2, 4, 6), (1, 3), (6,), (1, 2, 3, 4, 5, 6)])
+def test_horizon_risks_are_monotone_and_at_most_the_risk(kind, horizons):
+    torch.manual_seed(0)
+    model = _pushed(build_model(ModelConfig(model=kind, **TINY, horizon_steps=horizons)))
+    with torch.no_grad():
+        logits, horizon_logits = model.forward_all(*broadcast_members(3, *_inputs()))
+        assert torch.equal(model(*broadcast_members(3, *_inputs())), logits)
+    assert horizon_logits.shape == (3, 6, len(horizons))
+    assert (horizon_logits.diff(dim=-1) >= 0).all()
+    assert (horizon_logits <= logits.unsqueeze(-1)).all()
+    if horizons[-1] == 6:  # the whole plan's horizon is the risk
+        assert torch.equal(horizon_logits[..., -1], logits)
+    else:
+        assert (horizon_logits[..., -1] < logits).all()
+
+
+def test_horizons_leave_the_other_weights_and_the_risk_as_without_them():
+    torch.manual_seed(0)
+    plain = build_model(ModelConfig(**TINY))
+    torch.manual_seed(0)
+    with_horizons = build_model(ModelConfig(**TINY, horizon_steps=(2, 4, 6)))
+    state = with_horizons.state_dict()
+    for name, tensor in plain.state_dict().items():
+        assert torch.equal(state[name], tensor), name
+    x = broadcast_members(3, *_inputs())
+    with torch.no_grad():
+        assert torch.equal(plain.eval()(*x), with_horizons.eval()(*x))
+
+
+@pytest.mark.skipif((torch.__version__, torch.backends.cpu.get_cpu_capability())
+                    != REFERENCE_BUILD, reason='reference digests recorded on another build')
+@pytest.mark.parametrize('kind, focal_alpha', list(REFERENCE_WEIGHTS))
+def test_training_without_horizons_is_bit_for_bit_as_before(kind, focal_alpha):
+    data = _synthetic_dataset()
+    cfg = ModelConfig(model=kind, d=D, n_modes=N_MODES, n_members=2, n_heads=2, ffn_dim=32,
+                      hidden_dim=32)
+    settings = TrainSettings(epochs=2, batch_size=16, precision='fp32', seed=3,
+                             focal_alpha=focal_alpha)
+    model, _ = train_ensemble(data, np.arange(len(data)), cfg, settings, progress=False)
+    assert weights_digest(model.state_dict()) == REFERENCE_WEIGHTS[kind, focal_alpha]
