@@ -370,8 +370,8 @@ def open_loop(bench):
             labels = eval_set.frames.labels
             results.setdefault(eval_set.name, {})[name] = evaluate(
                 labels, risk, eval_set, method.is_probability, s.n_boot, s.seed)
-            types.setdefault(eval_set.name, {})[name] = by_type(labels, risk, eval_set,
-                                                                method.is_probability)
+            for kind, row in by_type(labels, risk, eval_set, method.is_probability).items():
+                types.setdefault(eval_set.name, {}).setdefault(kind, {})[name] = row
     differences = {}
     for eval_set in test_sets.values():
         ours = scores[eval_set.name, 'RiskMonitor']
