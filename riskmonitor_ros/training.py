@@ -13,6 +13,7 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
+from riskmonitor_ros.dataset import horizon_labels
 from riskmonitor_ros.imbalance import (draw_mixup, focal_loss, member_subsets, mix,
                                        subset_focal_alpha)
 from riskmonitor_ros.inference import inference_model, PRECISIONS, resolve_precision
@@ -73,6 +74,32 @@ def regression_target(dataset, member_indices, device):
     return torch.from_numpy(np.log1p(dataset.collision_loss[np.stack(member_indices)])).to(device)
 
 
+def horizon_targets(dataset, train_index, horizon_steps):
+    """Return (F, H) float32 horizon labels, those of train_index set, the other frames 0."""
+    targets = np.zeros((len(dataset), len(horizon_steps)), np.float32)
+    targets[train_index] = horizon_labels(dataset, horizon_steps, train_index)
+    return targets
+
+
+def horizon_focal_alpha(targets, subsets, horizon_steps, focal_alpha=None):
+    """Return each member's focal alpha per horizon, (E, H) nested lists: the subsets' rule.
+
+    A horizon's negatives include the collision frames whose collision comes later, so its
+    class ratio inside a member's subset is its own: alpha = |Q_k| / (|P_k| + |Q_k|) there, or
+    the settings' fixed focal alpha.
+    """
+    alphas = []
+    for subset in subsets:
+        positives = targets[subset].sum(axis=0)  # (H,) all of a horizon's, as for the risk
+        if not positives.all():
+            k = horizon_steps[int(np.argmin(positives))]
+            raise ValueError(f'no training frame has a collision within {k} plan steps: '
+                             'that horizon cannot be trained')
+        alphas.append([focal_alpha if focal_alpha is not None else
+                       subset_focal_alpha(int(n), subset.size - int(n), 1) for n in positives])
+    return alphas
+
+
 def objective_loss(settings, output, target, alpha):
     """Return the mean over E*B of the settings' objective on member outputs (E, B)."""
     if settings.objective == 'regression':
@@ -81,10 +108,17 @@ def objective_loss(settings, output, target, alpha):
 
 
 def train_ensemble(dataset, train_index, cfg, settings, device='cpu', progress=True):
-    """Return a trained ensemble (eval mode) and a log of per-epoch mean losses."""
+    """Return a trained ensemble (eval mode) and a log of per-epoch mean losses.
+
+    With cfg.horizon_steps, each horizon shorter than the plan adds its focal loss (its own
+    alpha per member subset, horizon_focal_alpha) on its mixed labels to the risk's; the
+    whole plan's horizon is the risk's own output and loss.
+    """
     rng = np.random.default_rng(settings.seed)
     torch.manual_seed(settings.seed)
     labels = dataset.labels[train_index]
+    if cfg.horizon_steps and settings.objective != 'classification':
+        raise ValueError('horizons train with the classification objective only')
     if settings.objective == 'regression':
         losses = dataset.collision_loss[train_index]
         if not (np.isfinite(losses) & (losses >= 0)).all():
@@ -97,6 +131,12 @@ def train_ensemble(dataset, train_index, cfg, settings, device='cpu', progress=T
     else:
         alphas = [subset_focal_alpha(n_pos, b.size - n_pos, 1) for b in subsets]
     alpha = torch.tensor(alphas, device=device).unsqueeze(1)  # (E, 1)
+    n_outputs = cfg.n_horizon_outputs
+    if cfg.horizon_steps:
+        targets = horizon_targets(dataset, train_index, cfg.horizon_steps)
+        horizon_alphas = horizon_focal_alpha(targets, subsets, cfg.horizon_steps,
+                                             settings.focal_alpha)
+        horizon_alpha = torch.tensor(horizon_alphas, device=device)[:, None, :n_outputs]
     precision = resolve_precision(settings.precision, device)
 
     model = build_model(cfg).to(device).train()
@@ -112,22 +152,31 @@ def train_ensemble(dataset, train_index, cfg, settings, device='cpu', progress=T
         total = 0.0
         for step in range(steps):
             chunk = slice(step * settings.batch_size, (step + 1) * settings.batch_size)
-            plan, motion, mask, target = stacked_batch(dataset, [o[chunk] for o in orders],
-                                                       device)
+            batch = [o[chunk] for o in orders]
+            plan, motion, mask, target = stacked_batch(dataset, batch, device)
             if settings.objective == 'regression':
-                target = regression_target(dataset, [o[chunk] for o in orders], device)
+                target = regression_target(dataset, batch, device)
+            if n_outputs:
+                horizon_target = torch.from_numpy(targets[np.stack(batch), :n_outputs])
+                horizon_target = horizon_target.to(device)  # (E, B, H')
             if precision == 'fp32':  # tokens stored as bf16 (load_dataset(bf16=True)) widen
                 motion = motion.float()
             mixing = None
-            # Regression mixes its targets with the same lambda and partners as the labels:
-            # the model is trained on the line between two frames either way.
+            # Regression and the horizons mix their targets with the same lambda and partners
+            # as the labels: the model is trained on the line between two frames either way.
             if settings.mixup_alpha > 0:
                 mixing = draw_mixup(cfg.n_members, target.shape[1], settings.mixup_alpha,
                                     generator)
                 target = mix(target, *mixing)
+                if n_outputs:
+                    horizon_target = mix(horizon_target, *mixing)
             with autocast(precision, device):
-                logits = model(plan, motion, mask, mixup=mixing)
+                logits, horizon_logits = model.forward_all(plan, motion, mask, mixup=mixing)
             loss = objective_loss(settings, logits.float(), target, alpha)
+            if n_outputs:  # the sum of the horizons' mean focal losses
+                loss = loss + n_outputs * focal_loss(horizon_logits[..., :n_outputs].float(),
+                                                     horizon_target, horizon_alpha,
+                                                     settings.focal_gamma)
             # The loss averages over E*B; times E gives the sum of per-member means.
             loss = loss * cfg.n_members
             optimizer.zero_grad(set_to_none=True)
@@ -138,8 +187,11 @@ def train_ensemble(dataset, train_index, cfg, settings, device='cpu', progress=T
         log.append({'epoch': epoch + 1, 'loss': total / steps / cfg.n_members})
         bar.set_postfix(loss=f'{log[-1]["loss"]:.4f}')
     bar.close()
-    return model.eval(), {'focal_alpha': alphas, 'precision': precision, 'epochs': log,
-                          'subset_sizes': [int(b.size) for b in subsets]}
+    record = {'focal_alpha': alphas, 'precision': precision, 'epochs': log,
+              'subset_sizes': [int(b.size) for b in subsets]}
+    if cfg.horizon_steps:
+        record['horizon_focal_alpha'] = horizon_alphas
+    return model.eval(), record
 
 
 def score_dataset(model, dataset, index=None, batch_size=256, device='cpu', progress=False):

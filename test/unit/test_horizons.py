@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import torch
 
-from riskmonitor_ros import bag, dataset, resources
+from riskmonitor_ros import bag, dataset, metrics, resources, training
 from riskmonitor_ros.checkpoint import weights_digest
 from riskmonitor_ros.model import broadcast_members, build_model, ModelConfig
 from riskmonitor_ros.training import train_ensemble, TrainSettings
@@ -74,6 +74,20 @@ def _synthetic_dataset(frames=96, seed=0, steps=None):
         stamp_ns=np.arange(frames, dtype=np.int64) * STEP_NS,
         bag_index=np.zeros(frames, np.int32), sequence=np.arange(frames) // 16,
         collision_loss_steps=steps)
+
+
+def _timed_dataset(frames, seed, first_step=None):
+    """A collision in one frame of three, at a random plan step that plan token[1] tells."""
+    rng = np.random.default_rng(seed + 100)
+    collides = np.arange(frames) % 3 == 0
+    step = rng.integers(0, 6, frames) if first_step is None else np.full(frames, first_step)
+    steps = np.zeros((frames, 6), np.float32)
+    steps[collides, step[collides]] = 1.0
+    data = _synthetic_dataset(frames, seed, steps)
+    data.collision_loss = steps.sum(axis=1)
+    data.plan_token[:, 0] += 2.0 * collides
+    data.plan_token[:, 1] += 1.5 * np.where(collides, step - 2.5, rng.uniform(-2.5, 2.5, frames))
+    return data
 
 
 def _write_bag(path, rows, with_steps=None, loss=None, seed=0):
@@ -220,3 +234,67 @@ def test_training_without_horizons_is_bit_for_bit_as_before(kind, focal_alpha):
                              focal_alpha=focal_alpha)
     model, _ = train_ensemble(data, np.arange(len(data)), cfg, settings, progress=False)
     assert weights_digest(model.state_dict()) == REFERENCE_WEIGHTS[kind, focal_alpha]
+
+
+def test_a_tiny_model_learns_when_the_collision_comes():
+    train, test = _timed_dataset(384, 0), _timed_dataset(192, 1)
+    cfg = ModelConfig(d=D, n_modes=N_MODES, n_members=2, n_heads=2, ffn_dim=32, hidden_dim=32,
+                      horizon_steps=(2, 4, 6))
+    model, log = train_ensemble(train, np.arange(len(train)), cfg,
+                                TrainSettings(epochs=12, batch_size=32, precision='fp32'),
+                                progress=False)
+    assert np.shape(log['horizon_focal_alpha']) == (2, 3)
+    plan, motion, mask, _ = test.batch(np.arange(len(test)))
+    with torch.no_grad():
+        _, logits = model.forward_all(*broadcast_members(2, plan, motion, mask))
+    risks = torch.sigmoid(logits).mean(dim=0).numpy()
+    labels = dataset.horizon_labels(test, cfg.horizon_steps)
+    collides = test.labels
+    for j in range(2):
+        assert metrics.auroc(labels[:, j], risks[:, j]) > 0.8
+        # Among collision frames, only the horizon outputs can tell early from late ones.
+        assert metrics.auroc(labels[collides, j], risks[collides, j]) > 0.65
+
+
+def test_horizon_alpha_is_the_subsets_rule_per_horizon():
+    targets = np.array([[1, 1], [0, 1], [0, 1], [0, 0], [0, 0], [0, 0]], np.float32)
+    subsets = [np.array([0, 1, 2, 3]), np.array([0, 1, 2, 4, 5])]
+    alphas = training.horizon_focal_alpha(targets, subsets, (2, 6))
+    np.testing.assert_allclose(alphas, [[3 / 4, 1 / 4], [4 / 5, 2 / 5]])
+    assert training.horizon_focal_alpha(targets, subsets, (2, 6), 0.3) == [[0.3, 0.3]] * 2
+    targets[:, 0] = 0  # no collision within 2 steps
+    with pytest.raises(ValueError, match='within 2 plan steps'):
+        training.horizon_focal_alpha(targets, subsets, (2, 6))
+
+
+def test_mixup_mixes_the_horizon_targets_with_the_labels(monkeypatch):
+    # Every collision at the first step: each horizon's labels are the risk's labels, so mixed
+    # with the same lambda and partners, each horizon's targets are the risk's targets.
+    data = _timed_dataset(96, 0, first_step=0)
+    calls = []
+
+    def recording_focal_loss(logits, targets, alpha, gamma):
+        calls.append(targets)
+        return focal_loss(logits, targets, alpha, gamma)
+
+    focal_loss = training.focal_loss
+    monkeypatch.setattr(training, 'focal_loss', recording_focal_loss)
+    cfg = ModelConfig(**TINY, horizon_steps=(1, 3, 6))
+    train_ensemble(data, np.arange(len(data)), cfg,
+                   TrainSettings(epochs=1, batch_size=16, precision='fp32'), progress=False)
+    assert len(calls) % 2 == 0 and len(calls) >= 4
+    for label, horizons in zip(calls[::2], calls[1::2]):
+        assert horizons.shape == (*label.shape, 2)
+        assert ((label > 0) & (label < 1)).any()  # mixed
+        assert torch.equal(horizons, label.unsqueeze(-1).expand_as(horizons))
+
+
+@pytest.mark.parametrize('settings, match', [
+    (TrainSettings(epochs=1, objective='regression'), 'classification objective'),
+    (TrainSettings(epochs=1), 'collision_loss_steps'),
+])
+def test_horizons_refuse_what_they_cannot_train(settings, match):
+    data = _synthetic_dataset(48)  # no per-step losses
+    cfg = ModelConfig(**TINY, horizon_steps=(2, 6))
+    with pytest.raises(ValueError, match=match):
+        train_ensemble(data, np.arange(len(data)), cfg, settings, progress=False)
