@@ -10,6 +10,8 @@ steps turn that into P(collision) on the data's own base rate:
 2. a monotone map of the members' mean, chosen on validation by cross-validated Brier score
    among identity, temperature (Guo et al. 2017), Platt scaling and isotonic regression.
 Member risks go through the same two steps, so they stay comparable with the ensemble's.
+Time-to-collision horizons get a prior shift of their own and follow the risk's map in
+proportion (Calibration.apply_all).
 No ROS; torch only to apply it inside the model's forward pass.
 """
 from dataclasses import asdict, dataclass, field
@@ -41,6 +43,7 @@ class Calibration:
     kind: str = 'identity'  # one of MAPS
     params: dict = field(default_factory=dict)  # a, b (temperature / Platt), x, y (isotonic)
     selection: dict = field(default_factory=dict)  # map -> cross-validated Brier on val
+    horizon_shift: list | None = None  # (E, H) the horizons' prior shifts; None: no horizons
 
     def __post_init__(self):
         if self.kind not in MAPS:
@@ -48,7 +51,10 @@ class Calibration:
 
     def to_dict(self):
         """Return the calibration as a JSON-ready dict."""
-        return asdict(self)
+        data = asdict(self)
+        if self.horizon_shift is None:  # recorded as before horizons, for older readers
+            del data['horizon_shift']
+        return data
 
     @classmethod
     def from_dict(cls, data):
@@ -61,10 +67,37 @@ class Calibration:
 
     def apply(self, logits):
         """Return (risk (B,), member risks (E, B)) of member logits (E, B), calibrated (torch)."""
-        shift = torch.as_tensor(self.member_shift, dtype=torch.float32,
-                                device=logits.device).view(-1, 1)
-        members = torch.sigmoid(logits.float() + shift)  # (E, B), on the true prior
+        members = self._shifted(logits)  # (E, B), on the true prior
         return self._map_torch(members.mean(dim=0)), self._map_torch(members)
+
+    def apply_all(self, logits, horizon_logits):
+        """Return apply's (risk (B,), member risks (E, B)) and the horizons' (B, H), (E, B, H).
+
+        A horizon's labels have their own base rate in the members' subsets, so its logits get
+        their own prior shift (horizon_shift, from calibration.prior_shift on its class counts
+        and focal alphas). The monotone map was fitted to the risk's labels; the horizons keep
+        the share of the risk the model gives them, P(within k) / P(collision) after the prior
+        shifts, times the calibrated risk. So a horizon of the whole plan is the calibrated
+        risk, and no horizon exceeds it. A running minimum from the plan down keeps them
+        monotone also where a fixed focal alpha orders the shifts otherwise.
+        """
+        members = self._shifted(logits)
+        risk, member_risk = self._map_torch(members.mean(dim=0)), self._map_torch(members)
+        e, b, h = horizon_logits.shape
+        if h == 0:
+            return risk, member_risk, risk.new_zeros(b, 0), risk.new_zeros(e, b, 0)
+        if self.horizon_shift is None:
+            raise ValueError('this calibration has no horizon shifts: it was fitted for a model '
+                             'without horizons')
+        horizons = self._shifted(horizon_logits, self.horizon_shift)  # (E, B, H)
+        return (risk, member_risk, _follow(horizons.mean(dim=0), members.mean(dim=0), risk),
+                _follow(horizons, members, member_risk))
+
+    def _shifted(self, logits, shift=None):
+        # sigmoid(logits + prior shift) of (E, B) or (E, B, H) logits, shifts (E,) or (E, H)
+        shift = torch.as_tensor(self.member_shift if shift is None else shift,
+                                dtype=torch.float32, device=logits.device)
+        return torch.sigmoid(logits.float() + shift.view(shift.shape[0], 1, *shift.shape[1:]))
 
     def _map_torch(self, p):
         if self.kind == 'identity':
@@ -75,6 +108,13 @@ class Calibration:
         x = torch.as_tensor(self.params['x'], dtype=torch.float32, device=p.device)
         y = torch.as_tensor(self.params['y'], dtype=torch.float32, device=p.device)
         return _interp_torch(p, x, y)
+
+
+def _follow(horizons, shifted, calibrated):
+    """Return horizon risks (..., H) times calibrated / shifted (...), monotone, at most it."""
+    ratio = calibrated / shifted.clamp_min(torch.finfo(shifted.dtype).tiny)
+    risks = torch.cat([horizons * ratio.unsqueeze(-1), calibrated.unsqueeze(-1)], dim=-1)
+    return risks.flip(-1).cummin(dim=-1).values.flip(-1)[..., :-1]
 
 
 def _interp_torch(p, x, y):

@@ -21,7 +21,7 @@ import torch
 from torch import nn
 import torch.nn.functional as F
 
-from riskmonitor_ros.model import RiskMonitor
+from riskmonitor_ros.model import head_logits, RiskMonitor
 
 PRECISION_DTYPES = {'fp32': torch.float32, 'bf16': torch.bfloat16}
 PRECISIONS = ('auto', 'bf16', 'fp32')
@@ -129,9 +129,16 @@ class FoldedRiskMonitor(nn.Module):
         self.layers = nn.ModuleList(FoldedCrossAttention(layer, model.fuser_out, model.null_agent)
                                     for layer in model.layers)
         self.head_in, self.head_out = model.head_in, model.head_out
+        if model.cfg.n_horizon_outputs:
+            self.horizon_out = model.horizon_out
         self.eval()
 
     def forward(self, plan_token, motion_tokens, agent_mask, mixup=None):
+        """Return the collision logits (E, B) of every member."""
+        return self.forward_all(plan_token, motion_tokens, agent_mask, mixup)[0]
+
+    def forward_all(self, plan_token, motion_tokens, agent_mask, mixup=None):
+        """Return (collision logits (E, B), horizon logits (E, B, H)), as RiskMonitor's."""
         # plan_token (E, B, d), motion_tokens (E, B, A, N_m, d), agent_mask (E, B, A)
         if mixup is not None or self.training:
             raise RuntimeError('a folded RiskMonitor is for inference; train model.RiskMonitor')
@@ -145,4 +152,4 @@ class FoldedRiskMonitor(nn.Module):
         x = plan_token
         for layer in self.layers:
             x = layer(x, hidden, agent_mask)
-        return self.head_out(F.relu(self.head_in(x))).squeeze(-1)  # (E, B) logits
+        return head_logits(self, self.head_out, F.relu(self.head_in(x)))

@@ -7,6 +7,7 @@ a Python loop over members. Shapes: E members, B frames, A agents (padded), N_m 
 from dataclasses import asdict, dataclass, fields
 import math
 from numbers import Integral
+from typing import NamedTuple
 
 import torch
 from torch import nn
@@ -300,21 +301,58 @@ def broadcast_members(n_members, plan_token, motion_tokens, agent_mask):
             agent_mask.expand(n_members, *agent_mask.shape))
 
 
+class Prediction(NamedTuple):
+    """Risks of a batch of frames, the ensemble's and its members', overall and per horizon."""
+
+    risk: torch.Tensor  # (B,) P(collision within the plan)
+    member_risk: torch.Tensor  # (E, B)
+    horizon_risk: torch.Tensor  # (B, H) P(collision within each of cfg.horizon_steps)
+    member_horizon_risk: torch.Tensor  # (E, B, H)
+
+
+@torch.no_grad()
+def predict_all(model, plan_token, motion_tokens, agent_mask):
+    """Return the Prediction of shared inputs in one pass, in eval mode.
+
+    A model with a `calibration` (calibration.Calibration) returns calibrated risks; H is 0
+    for a model without horizons.
+    """
+    logits, horizons = _eval_pass(model, model.forward_all, plan_token, motion_tokens,
+                                  agent_mask)
+    calibration = getattr(model, 'calibration', None)
+    if calibration is not None:
+        return Prediction(*calibration.apply_all(logits, horizons))
+    member_risk = torch.sigmoid(logits.float())
+    member_horizon_risk = torch.sigmoid(horizons.float())
+    return Prediction(member_risk.mean(dim=0), member_risk, member_horizon_risk.mean(dim=0),
+                      member_horizon_risk)
+
+
+def predict_horizons(model, plan_token, motion_tokens, agent_mask):
+    """Return (horizon risks (B, H), member horizon risks (E, B, H)); see predict_all."""
+    prediction = predict_all(model, plan_token, motion_tokens, agent_mask)
+    return prediction.horizon_risk, prediction.member_horizon_risk
+
+
 @torch.no_grad()
 def predict_risk(model, plan_token, motion_tokens, agent_mask):
     """Return (ensemble risk (B,), member risks (E, B)) for shared inputs, in eval mode.
 
     A model with a `calibration` (calibration.Calibration) returns calibrated risks.
     """
-    was_training = model.training
-    model.eval()
-    try:
-        logits = model(*broadcast_members(model.cfg.n_members, plan_token, motion_tokens,
-                                          agent_mask))
-    finally:
-        model.train(was_training)
+    logits = _eval_pass(model, model, plan_token, motion_tokens, agent_mask)
     calibration = getattr(model, 'calibration', None)  # checkpoint.load_checkpoint sets it
     if calibration is not None:
         return calibration.apply(logits)
     member_risk = torch.sigmoid(logits.float())  # the members' mean in fp32 at any precision
     return member_risk.mean(dim=0), member_risk
+
+
+def _eval_pass(model, forward, plan_token, motion_tokens, agent_mask):
+    was_training = model.training
+    model.eval()
+    try:
+        return forward(*broadcast_members(model.cfg.n_members, plan_token, motion_tokens,
+                                          agent_mask))
+    finally:
+        model.train(was_training)

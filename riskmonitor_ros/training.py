@@ -17,7 +17,7 @@ from riskmonitor_ros.dataset import horizon_labels
 from riskmonitor_ros.imbalance import (draw_mixup, focal_loss, member_subsets, mix,
                                        subset_focal_alpha)
 from riskmonitor_ros.inference import inference_model, PRECISIONS, resolve_precision
-from riskmonitor_ros.model import broadcast_members, build_model, predict_risk
+from riskmonitor_ros.model import broadcast_members, build_model, predict_horizons, predict_risk
 
 ENSEMBLE_CANDIDATES = (1, 2, 3, 4, 6, 12)  # the sizes of the paper's bagging ablation
 # 'classification': focal loss on collision_loss > 0 (the paper's RiskMonitor); 'regression':
@@ -209,6 +209,12 @@ def score_folded(model, dataset, index=None, batch_size=256, device='cpu', progr
     return _score_batches(predict_risk, model, dataset, index, batch_size, device, progress)
 
 
+def score_horizons(model, dataset, index=None, batch_size=256, device='cpu', progress=False):
+    """Return (horizon risks (F, H), member horizon risks (E, F, H)), scored as score_dataset."""
+    return _score_batches(predict_horizons, inference_model(model, 'fp32'), dataset, index,
+                          batch_size, device, progress, (len(model.cfg.horizon_steps),))
+
+
 def score_regression(model, dataset, index=None, batch_size=256, device='cpu', progress=False):
     """Return (members' mean predicted log(1 + loss) (F,), member predictions (E, F)), in fp32.
 
@@ -227,7 +233,8 @@ def _predict_log_loss(model, plan_token, motion_tokens, agent_mask):
     return member.mean(dim=0), member
 
 
-def _score_batches(predict, model, dataset, index, batch_size, device, progress):
+def _score_batches(predict, model, dataset, index, batch_size, device, progress, tail=()):
+    # predict: (ensemble (B, *tail), members (E, B, *tail)) of a batch
     index = np.arange(len(dataset)) if index is None else np.asarray(index)
     risks, members = [], []
     for start in tqdm(range(0, index.size, batch_size), desc='score', unit='batch',
@@ -238,5 +245,6 @@ def _score_batches(predict, model, dataset, index, batch_size, device, progress)
         risks.append(risk.cpu().numpy())
         members.append(member.cpu().numpy())
     if not risks:
-        return np.zeros(0, np.float32), np.zeros((model.cfg.n_members, 0), np.float32)
+        return (np.zeros((0, *tail), np.float32),
+                np.zeros((model.cfg.n_members, 0, *tail), np.float32))
     return np.concatenate(risks), np.concatenate(members, axis=1)

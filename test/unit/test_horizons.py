@@ -1,11 +1,16 @@
 """Time-to-collision horizons: labels from per-step collision losses, model, training, folding."""
+import hashlib
+
 import numpy as np
 import pytest
 import torch
 
 from riskmonitor_ros import bag, dataset, metrics, resources, training
-from riskmonitor_ros.checkpoint import weights_digest
-from riskmonitor_ros.model import broadcast_members, build_model, ModelConfig
+from riskmonitor_ros.calibration import Calibration
+from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint, weights_digest
+from riskmonitor_ros.inference import FoldedRiskMonitor, inference_model
+from riskmonitor_ros.model import (broadcast_members, build_model, ModelConfig, predict_all,
+                                   predict_horizons, predict_risk)
 from riskmonitor_ros.training import train_ensemble, TrainSettings
 
 D, N_MODES = 16, 2
@@ -35,10 +40,10 @@ def one_thread():
     torch.set_num_threads(threads)
 
 
-def _inputs(b=6, a=4, seed=0):
+def _inputs(b=6, a=4, seed=0, d=D, n_modes=N_MODES):
     g = torch.Generator().manual_seed(seed)
-    mask = torch.rand(b, a, generator=g) < 0.7
-    return (torch.randn(b, D, generator=g), torch.randn(b, a, N_MODES, D, generator=g), mask)
+    mask = torch.rand(b, a, generator=g) < 0.7  # some padding, some frames all padding
+    return (torch.randn(b, d, generator=g), torch.randn(b, a, n_modes, d, generator=g), mask)
 
 
 def _pushed(model, seed=1):
@@ -60,6 +65,11 @@ REFERENCE_WEIGHTS = {
     ('lpfcn', None): 'd70f42e167211500495b4a7fc362243398aa64750552c72d811a24758f73ad81',
     ('riskmonitor', 0.3): '09ac5a2bd801bee1cbba38951fb4873ebee682fc4bb6311aae31a60c889428d8',
 }
+# The bundled checkpoint's fp32 risks and member risks of the first sample bag, the same way.
+REFERENCE_BUNDLED = '85a03620f8d4e24f028efa6ae92163c25dbe225e7da372ec19db89ac84ad5c54'
+ON_REFERENCE_BUILD = pytest.mark.skipif(
+    (torch.__version__, torch.backends.cpu.get_cpu_capability()) != REFERENCE_BUILD,
+    reason='reference digests recorded on another torch build or CPU')
 
 
 def _synthetic_dataset(frames=96, seed=0, steps=None):
@@ -223,8 +233,7 @@ def test_horizons_leave_the_other_weights_and_the_risk_as_without_them():
         assert torch.equal(plain.eval()(*x), with_horizons.eval()(*x))
 
 
-@pytest.mark.skipif((torch.__version__, torch.backends.cpu.get_cpu_capability())
-                    != REFERENCE_BUILD, reason='reference digests recorded on another build')
+@ON_REFERENCE_BUILD
 @pytest.mark.parametrize('kind, focal_alpha', list(REFERENCE_WEIGHTS))
 def test_training_without_horizons_is_bit_for_bit_as_before(kind, focal_alpha):
     data = _synthetic_dataset()
@@ -244,10 +253,8 @@ def test_a_tiny_model_learns_when_the_collision_comes():
                                 TrainSettings(epochs=12, batch_size=32, precision='fp32'),
                                 progress=False)
     assert np.shape(log['horizon_focal_alpha']) == (2, 3)
-    plan, motion, mask, _ = test.batch(np.arange(len(test)))
-    with torch.no_grad():
-        _, logits = model.forward_all(*broadcast_members(2, plan, motion, mask))
-    risks = torch.sigmoid(logits).mean(dim=0).numpy()
+    risks, members = training.score_horizons(model, test)  # folded, uncalibrated
+    assert risks.shape == (len(test), 3) and members.shape == (2, len(test), 3)
     labels = dataset.horizon_labels(test, cfg.horizon_steps)
     collides = test.labels
     for j in range(2):
@@ -298,3 +305,110 @@ def test_horizons_refuse_what_they_cannot_train(settings, match):
     cfg = ModelConfig(**TINY, horizon_steps=(2, 6))
     with pytest.raises(ValueError, match=match):
         train_ensemble(data, np.arange(len(data)), cfg, settings, progress=False)
+
+
+@ON_REFERENCE_BUILD
+def test_an_old_checkpoint_scores_as_before():
+    model, record = load_checkpoint(resources.default_checkpoint())
+    assert not record.config.horizon_steps and record.calibration.horizon_shift is None
+    data = dataset.load_dataset([resources.sample_bags()[0]])
+    risks, members = training.score_dataset(model, data)
+    assert hashlib.sha256(risks.tobytes() + members.tobytes()).hexdigest() == REFERENCE_BUNDLED
+
+
+def test_an_old_checkpoint_loads_with_no_horizons(tmp_path):
+    model, record = load_checkpoint(resources.default_checkpoint())
+    assert 'horizon_steps' not in record.config.to_dict()
+    assert 'horizon_shift' not in record.calibration.to_dict()
+    folded = inference_model(model, 'fp32')
+    frames = _inputs(a=5, d=model.cfg.d, n_modes=model.cfg.n_modes)
+    risk, members = predict_risk(folded, *frames)
+    prediction = predict_all(folded, *frames)
+    assert torch.equal(prediction.risk, risk) and torch.equal(prediction.member_risk, members)
+    assert prediction.horizon_risk.shape == (6, 0)
+    assert prediction.member_horizon_risk.shape == (model.cfg.n_members, 6, 0)
+    # Saved again, it is recorded as before horizons.
+    save_checkpoint(tmp_path / 'again.safetensors', model, record.threshold, record.info)
+    again, again_record = load_checkpoint(tmp_path / 'again.safetensors')
+    assert again_record.config == record.config
+    assert torch.equal(predict_risk(inference_model(again, 'fp32'), *frames)[0], risk)
+
+
+@pytest.mark.parametrize('inputs', ['plan+motion', 'plan', 'motion'])
+@pytest.mark.parametrize('n_layers', [1, 2])
+@pytest.mark.parametrize('horizons', [(2, 4, 6), (1, 3)])
+def test_folded_horizons_equal_the_trained_model(inputs, n_layers, horizons):
+    torch.manual_seed(0)
+    cfg = ModelConfig(**TINY, inputs=inputs, n_layers=n_layers, horizon_steps=horizons)
+    model = _pushed(build_model(cfg))
+    folded = inference_model(model, 'fp32')
+    assert isinstance(folded, FoldedRiskMonitor)
+    for a in (0, 1, 4):
+        frames = _inputs(a=a)
+        want, got = predict_all(model, *frames), predict_all(folded, *frames)
+        for name in want._fields:
+            torch.testing.assert_close(getattr(got, name), getattr(want, name), atol=1e-5,
+                                       rtol=0)
+        assert torch.equal(predict_horizons(folded, *frames)[0], got.horizon_risk)
+    assert want.member_horizon_risk.std() > 0.05  # spread risks: a real comparison
+    # bf16 weights carry the horizons too.
+    plan, motion, mask = frames
+    bf16 = predict_all(inference_model(model, 'bf16'), plan.bfloat16(), motion.bfloat16(), mask)
+    torch.testing.assert_close(bf16.horizon_risk, want.horizon_risk, atol=3e-2, rtol=0)
+
+
+def _calibrated(horizons=(2, 4, 6), kind='isotonic', horizon_shift=None):
+    torch.manual_seed(0)
+    model = _pushed(build_model(ModelConfig(**TINY, horizon_steps=horizons)))
+    params = {'isotonic': {'x': [0.05, 0.3, 0.6, 0.95], 'y': [0.01, 0.1, 0.2, 0.7]},
+              'temperature': {'a': 0.5, 'b': 0.0}, 'identity': {}}[kind]
+    shift = [-1.0, -1.5, -2.0]
+    if horizon_shift is None:
+        horizon_shift = [[s - 1.0, s - 0.5, s][-len(horizons):] for s in shift]
+    model.calibration = Calibration(shift, kind, params, horizon_shift=horizon_shift)
+    return model
+
+
+@pytest.mark.parametrize('kind', ['isotonic', 'temperature', 'identity'])
+def test_calibrated_horizons_follow_the_risk_and_stay_monotone(kind):
+    model = _calibrated(kind=kind)
+    frames = _inputs(b=32, a=3)
+    p = predict_all(inference_model(model, 'fp32'), *frames)
+    torch.testing.assert_close(p.risk, predict_risk(model, *frames)[0], atol=1e-6, rtol=0)
+    for horizon, risk in ((p.horizon_risk, p.risk), (p.member_horizon_risk, p.member_risk)):
+        assert (horizon.diff(dim=-1) >= 0).all() and (horizon <= risk.unsqueeze(-1)).all()
+        # The whole plan's horizon is the calibrated risk.
+        torch.testing.assert_close(horizon[..., -1], risk, atol=1e-6, rtol=0)
+    if kind == 'identity':  # no map: each horizon is its prior-shifted logit's risk
+        logits = model.forward_all(*broadcast_members(3, *frames))[1]
+        shift = torch.tensor(model.calibration.horizon_shift).unsqueeze(1)
+        torch.testing.assert_close(p.member_horizon_risk, torch.sigmoid(logits + shift),
+                                   atol=1e-6, rtol=0)
+
+
+def test_calibrated_horizons_stay_monotone_when_shifts_are_out_of_order():
+    # A fixed focal alpha can give a shorter horizon a larger shift than a longer one.
+    model = _calibrated(horizons=(1, 2, 3), kind='identity',
+                        horizon_shift=[[4.0, 0.0, -3.0]] * 3)
+    p = predict_all(model, *_inputs(b=32))
+    assert (p.member_horizon_risk.diff(dim=-1) >= 0).all()
+    assert (p.member_horizon_risk <= p.member_risk.unsqueeze(-1)).all()
+
+
+def test_a_calibration_without_horizon_shifts_refuses_horizons():
+    model = _calibrated()
+    model.calibration = Calibration([0.0] * 3)
+    with pytest.raises(ValueError, match='no horizon shifts'):
+        predict_all(model, *_inputs())
+    assert predict_risk(model, *_inputs())[0].shape == (6,)  # the risk alone still works
+
+
+def test_a_checkpoint_with_horizons_round_trips(tmp_path):
+    model = _calibrated()
+    info = {'calibration': model.calibration.to_dict()}
+    save_checkpoint(tmp_path / 'h.safetensors', model, 0.3, info)
+    loaded, record = load_checkpoint(tmp_path / 'h.safetensors')
+    assert record.config.horizon_steps == (2, 4, 6) and record.config.horizon_s[-1] == 3.0
+    frames = _inputs()
+    want, got = predict_all(model, *frames), predict_all(inference_model(loaded, 'fp32'), *frames)
+    torch.testing.assert_close(got.horizon_risk, want.horizon_risk, atol=1e-5, rtol=0)
