@@ -72,7 +72,7 @@ def main(args):
                         reuse_data=args.reuse_data, quick=args.quick, domain_id=args.domain_id,
                         stages=args.stages)
     print(f'wrote {args.out / "results.json"}, {args.out / "report.md"} and '
-          f'{args.out / "plots"} in {results["timing_s"]["total"] / 60:.1f} min')
+          f'{args.out / "plots"} in {results["timing_s"]["this_invocation"] / 60:.1f} min')
     if 'ros_vs_inprocess' in results:
         print('ROS vs in-process: ' + json.dumps(results['ros_vs_inprocess']))
     return 0

@@ -784,7 +784,8 @@ def run(out_dir, settings, progress=True, reuse_data=False, quick=False, domain_
         if stage_results is not None:
             results['timing_s'][name] = stage_results.get('timing_s')
             results.update({k: v for k, v in stage_results.items() if k != 'timing_s'})
-    results['timing_s']['total'] = round(time.perf_counter() - start, 1)
+    results['timing_s']['total'] = round(sum(v for v in results['timing_s'].values() if v), 1)
+    results['timing_s']['this_invocation'] = round(time.perf_counter() - start, 1)
     dataset.dump_json(results, bench.out / 'results.json')
     scores = load_scores(bench) if (bench.out / 'scores.npz').exists() else {}
     test_sets = bench.sets()[2] if scores else {}
