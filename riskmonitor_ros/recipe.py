@@ -5,14 +5,20 @@ checkpoints here: a split by whole sequences (drives), the ensemble size (fixed,
 validation AP), the bagged ensemble trained on the train frames, the brake threshold chosen on
 the validation frames (max F1), and the record that makes the checkpoint self-describing.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from riskmonitor_ros import (calibration, checkpoint, dataset, metrics, shift, thresholds,
-                             training)
+from riskmonitor_ros import (bag, calibration, checkpoint, dataset, metrics, shift,
+                             thresholds, training)
 from riskmonitor_ros.model import INPUTS, ModelConfig
+
+# Time-to-collision horizons when the training frames have per-step losses: within 1, 2 and 3 s
+# at the benchmark world's 0.5 s plan steps, the last the whole plan.
+DEFAULT_HORIZON_STEPS = (2, 4, 6)
+# What the record keeps of a horizon's validation metrics.
+HORIZON_METRICS = ('frames', 'positives', 'auroc', 'ap', 'ece')
 
 
 class RecipeError(ValueError):
@@ -30,12 +36,19 @@ class Recipe:
     val_split: float = 0.2  # share of frames, as whole sequences, held out for validation
     settings: training.TrainSettings = field(default_factory=training.TrainSettings)
     widths: dict = field(default_factory=dict)  # other ModelConfig fields (n_heads, ffn_dim, ...)
+    # Time-to-collision horizons in plan steps (ModelConfig.horizon_steps); None: the default
+    # horizons when every training frame has per-step losses, else none (fit logs which).
+    horizon_steps: tuple | None = None
 
     def config(self, data, n_members):
         """Return the ModelConfig of this recipe for a dataset's token geometry."""
+        horizons = {}
+        if self.horizon_steps:  # plan_steps: N_T of the per-step losses
+            horizons = {'horizon_steps': tuple(self.horizon_steps),
+                        'plan_steps': data.collision_loss_steps.shape[1]}
         return ModelConfig(model=self.model, d=data.d, n_modes=data.n_modes,
                            n_members=n_members, n_layers=self.layers, inputs=self.inputs,
-                           **self.widths)
+                           **horizons, **self.widths)
 
 
 @dataclass
@@ -58,6 +71,82 @@ def split(data, recipe):
                                      np.random.default_rng(recipe.settings.seed))
 
 
+def with_horizons(recipe, data, train_idx, log=print):
+    """Return the recipe with its horizon steps decided for these training frames.
+
+    Unset, they are DEFAULT_HORIZON_STEPS (those within the plan and with a collision among
+    the training frames) when every training frame has per-step losses, else none. Set, they
+    need per-step losses on every training frame and a collision within each. A line of `log`
+    says which.
+    """
+    train_idx = np.asarray(train_idx)
+    missing = int((~data.has_loss_steps[train_idx]).sum())
+    n_steps = data.collision_loss_steps.shape[1]
+    if recipe.horizon_steps is None and missing:
+        log(f'no time-to-collision horizons: {missing} of {train_idx.size} training frames '
+            f'have no per-step collision loss ({bag.COLLISION_LOSS_STEPS_TOPIC})')
+        return replace(recipe, horizon_steps=())
+    if recipe.horizon_steps is None:
+        steps = tuple(k for k in DEFAULT_HORIZON_STEPS if k <= n_steps)
+    else:
+        steps = tuple(recipe.horizon_steps)
+        if not steps:
+            log('no time-to-collision horizons: none asked for')
+            return replace(recipe, horizon_steps=())
+        if missing:
+            raise RecipeError(f'horizons {list(steps)} need per-step collision losses '
+                              f'({bag.COLLISION_LOSS_STEPS_TOPIC}), which {missing} of '
+                              f'{train_idx.size} training frames lack')
+    try:
+        positives = dataset.horizon_labels(data, steps, train_idx).sum(axis=0)
+    except ValueError as err:  # a horizon longer than the plan
+        raise RecipeError(str(err)) from None
+    if recipe.horizon_steps is not None and not positives.all():
+        raise RecipeError(f'no training frame has a collision within '
+                          f'{steps[int(np.argmin(positives))]} plan steps')
+    unseen = [k for k, n in zip(steps, positives) if not n]
+    steps = tuple(k for k in steps if k not in unseen)
+    step_s = recipe.widths.get('step_s', ModelConfig.step_s)
+    log(f'time-to-collision horizons: {", ".join(f"{k * step_s:g} s" for k in steps)} '
+        f'({", ".join(map(str, steps))} of {n_steps} plan steps)' if steps
+        else 'no time-to-collision horizons')
+    if unseen:
+        log(f'  left out: {", ".join(map(str, unseen))} steps, no training collision within')
+    return replace(recipe, horizon_steps=steps)
+
+
+def horizon_prior_shift(train_log, train_data, train_idx, horizon_steps):
+    """Return the horizons' prior shifts (E, H): calibration.prior_shift on each one's counts."""
+    positives = dataset.horizon_labels(train_data, horizon_steps, train_idx).sum(axis=0)
+    alphas = train_log['horizon_focal_alpha']  # (E, H)
+    columns = [calibration.prior_shift(int(n), len(train_idx) - int(n),
+                                       train_log['subset_sizes'], [a[k] for a in alphas])
+               for k, n in enumerate(positives)]
+    return [list(row) for row in zip(*columns)]  # (E, H)
+
+
+def horizon_report(model, val_data, val_idx, device='cpu'):
+    """Return validation metrics per horizon (HORIZON_METRICS, with steps and seconds).
+
+    Empty without horizons or validation frames; without per-step losses on every validation
+    frame, each horizon says so instead of giving metrics.
+    """
+    cfg = model.cfg
+    if not cfg.horizon_steps or not len(val_idx):
+        return []
+    if not val_data.has_loss_steps[val_idx].all():
+        return [{'steps': k, 'seconds': s, 'unlabelled': 'validation frames without per-step '
+                 'collision losses'} for k, s in zip(cfg.horizon_steps, cfg.horizon_s)]
+    labels = dataset.horizon_labels(val_data, cfg.horizon_steps, val_idx)
+    risks, _ = training.score_horizons(model, val_data, val_idx, device=device)
+    report = []
+    for j, (k, seconds) in enumerate(zip(cfg.horizon_steps, cfg.horizon_s)):
+        metrics_k = metrics.classification_report(labels[:, j], risks[:, j])
+        report.append({'steps': k, 'seconds': seconds,
+                       **{m: metrics_k[m] for m in HORIZON_METRICS if m in metrics_k}})
+    return report
+
+
 def _train_and_validate(train_data, train_idx, val_data, val_idx, cfg, recipe, device,
                         progress):
     model, log = training.train_ensemble(train_data, train_idx, cfg, recipe.settings, device,
@@ -78,6 +167,7 @@ def fit(train_data, train_idx, val_data, val_idx, recipe, device='cpu', progress
     n_pos = int(train_data.labels[train_idx].sum())
     if n_pos == 0:
         raise RecipeError('the training frames have no collision frame (collision_loss > 0)')
+    recipe = with_horizons(recipe, train_data, train_idx, log)
     val_labels = val_data.labels[val_idx]
     val_has_both = 0 < val_labels.sum() < val_idx.size
     selection = {}
@@ -100,10 +190,19 @@ def fit(train_data, train_idx, val_data, val_idx, recipe, device='cpu', progress
     model.calibration = fit_calibration(train_log, n_pos, train_idx.size - n_pos, raw_members,
                                         labels, val_data.sequence[val_idx],
                                         recipe.settings.seed)
+    if model.cfg.horizon_steps:
+        model.calibration.horizon_shift = horizon_prior_shift(
+            train_log, train_data, train_idx, model.cfg.horizon_steps)
     risks, _ = training.score_dataset(model, val_data, val_idx, device=device)
     report = metrics.classification_report(labels, risks) if val_idx.size else {}
     if raw_report:
         report['uncalibrated'] = {k: raw_report[k] for k in ('ece', 'ece15') if k in raw_report}
+    horizons = horizon_report(model, val_data, val_idx, device)
+    if horizons:
+        report['horizons'] = horizons
+        log('  validation AUROC within ' + ', '.join(
+            f'{h["seconds"]:g} s {100 * h["auroc"]:.1f} %' if 'auroc' in h
+            else f'{h["seconds"]:g} s n/a' for h in horizons))
     record = thresholds.record_risks(labels, risks)
     shift_model = shift.fit_shift(shift.frame_features(train_data, train_idx),
                                   shift.frame_features(val_data, val_idx))

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from riskmonitor_ros import bag, dataset, metrics, resources, training
+from riskmonitor_ros import bag, dataset, metrics, recipe, resources, training
 from riskmonitor_ros.calibration import Calibration
 from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint, weights_digest
 from riskmonitor_ros.inference import FoldedRiskMonitor, inference_model
@@ -412,3 +412,57 @@ def test_a_checkpoint_with_horizons_round_trips(tmp_path):
     frames = _inputs()
     want, got = predict_all(model, *frames), predict_all(inference_model(loaded, 'fp32'), *frames)
     torch.testing.assert_close(got.horizon_risk, want.horizon_risk, atol=1e-5, rtol=0)
+
+
+def _recipe(**values):
+    return recipe.Recipe(ensemble=2, widths={'n_heads': 2, 'ffn_dim': 32, 'hidden_dim': 32},
+                         **values)
+
+
+def test_the_recipe_trains_horizons_when_the_frames_have_steps(tmp_path):
+    data = _timed_dataset(480, 0)
+    logs = []
+    settings = TrainSettings(epochs=8, batch_size=32, precision='fp32')
+    fitted, (train_idx, val_idx) = recipe.train_checkpoint(
+        data, tmp_path / 'h.safetensors', _recipe(settings=settings), progress=False,
+        log=logs.append)
+    assert 'time-to-collision horizons: 1 s, 2 s, 3 s (2, 4, 6 of 6 plan steps)' in logs
+    model, record = load_checkpoint(tmp_path / 'h.safetensors')
+    assert record.config.horizon_steps == (2, 4, 6) and record.config.step_s == 0.5
+    horizons = record.info['validation']['horizons']
+    assert [(h['steps'], h['seconds']) for h in horizons] == [(2, 1.0), (4, 2.0), (6, 3.0)]
+    assert all(h['auroc'] > 0.75 for h in horizons)
+    assert horizons[-1]['auroc'] == pytest.approx(record.info['validation']['auroc'], abs=1e-3)
+    # Each horizon's own prior shift; the whole plan's is the risk's.
+    shift = np.asarray(record.calibration.horizon_shift)
+    assert shift.shape == (2, 3)
+    np.testing.assert_allclose(shift[:, -1], record.calibration.member_shift)
+    assert (np.diff(shift, axis=1) > 0).all()  # automatic alpha: logit of each one's share
+    p = predict_all(inference_model(model, 'fp32'), *data.batch(val_idx)[:3])
+    assert (p.horizon_risk.diff(dim=-1) >= 0).all()
+    torch.testing.assert_close(p.horizon_risk[:, -1], p.risk, atol=1e-6, rtol=0)
+
+
+def test_the_recipe_trains_no_horizons_without_steps():
+    data = _synthetic_dataset(96)
+    logs = []
+    settings = TrainSettings(epochs=1, batch_size=32, precision='fp32')
+    fitted = recipe.fit(data, np.arange(64), data, np.arange(64, 96), _recipe(settings=settings),
+                        progress=False, log=logs.append)
+    assert logs[0] == ('no time-to-collision horizons: 64 of 64 training frames have no '
+                       'per-step collision loss (/planner/collision_loss_steps)')
+    assert fitted.model.cfg.horizon_steps == () and 'horizons' not in fitted.validation
+    assert fitted.model.calibration.horizon_shift is None
+    with pytest.raises(recipe.RecipeError, match='64 of 64 training frames lack'):
+        recipe.fit(data, np.arange(64), data, np.arange(64, 96),
+                   _recipe(settings=settings, horizon_steps=(2, 6)), progress=False,
+                   log=logs.append)
+
+
+def test_asked_for_horizons_need_a_collision_within_each():
+    data = _timed_dataset(96, 0, first_step=3)  # every collision in the fourth step
+    with pytest.raises(recipe.RecipeError, match='within 2 plan steps'):
+        recipe.with_horizons(_recipe(horizon_steps=(2, 6)), data, np.arange(96))
+    logs = []
+    steps = recipe.with_horizons(_recipe(), data, np.arange(96), logs.append).horizon_steps
+    assert steps == (4, 6) and logs[-1].startswith('  left out: 2 steps')
