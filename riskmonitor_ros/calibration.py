@@ -89,6 +89,10 @@ class Calibration:
         if self.horizon_shift is None:
             raise ValueError('this calibration has no horizon shifts: it was fitted for a model '
                              'without horizons')
+        if np.shape(self.horizon_shift) != (e, h):
+            raise ValueError(f'the calibration has horizon shifts for '
+                             f'{" x ".join(map(str, np.shape(self.horizon_shift)))} members x '
+                             f'horizons, the model {e} x {h}')
         horizons = self._shifted(horizon_logits, self.horizon_shift)  # (E, B, H)
         return (risk, member_risk, _follow(horizons.mean(dim=0), members.mean(dim=0), risk),
                 _follow(horizons, members, member_risk))

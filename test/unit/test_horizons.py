@@ -401,6 +401,9 @@ def test_a_calibration_without_horizon_shifts_refuses_horizons():
     with pytest.raises(ValueError, match='no horizon shifts'):
         predict_all(model, *_inputs())
     assert predict_risk(model, *_inputs())[0].shape == (6,)  # the risk alone still works
+    model.calibration = Calibration([0.0] * 3, horizon_shift=[[0.0, 0.0]] * 3)
+    with pytest.raises(ValueError, match='3 x 2 members x horizons, the model 3 x 3'):
+        predict_all(model, *_inputs())
 
 
 def test_a_checkpoint_with_horizons_round_trips(tmp_path):
