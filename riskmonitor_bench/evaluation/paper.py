@@ -268,7 +268,9 @@ def train_method(name, train_set, val_set, settings, cfg_overrides=None, train_o
     train = training.TrainSettings(**{'epochs': settings.epochs,
                                       'mixup_alpha': settings.mixup_alpha,
                                       'seed': settings.seed, **(train_overrides or {})})
-    recipe_ = recipe.Recipe(ensemble=settings.members, settings=train, **(cfg_overrides or {}))
+    # The paper's model: no time-to-collision horizons (they share its trunk).
+    recipe_ = recipe.Recipe(ensemble=settings.members, settings=train, horizon_steps=(),
+                            **(cfg_overrides or {}))
     fitted = recipe.fit(train_set.tokens, np.arange(len(train_set.tokens)), val_set.tokens,
                         np.arange(len(val_set.tokens)), recipe_, progress=False)
     return (EnsembleMethod(name, fitted.model, fitted.threshold, fitted),
