@@ -6,6 +6,7 @@ riskmonitor:
     device: cpu               # cpu or cuda
     precision: auto           # bf16 | fp32 | auto (bf16 where the CPU has native bf16)
     threads: 1                # torch CPU threads: 1 is fastest for N_a ~50, 2 for N_a ~300
+    brake_horizon_s: 0.0      # > 0: brake on that time-to-collision horizon's risk (graded)
     hysteresis: 0.2           # release under threshold * (1 - hysteresis)
     engage_frames: 1          # consecutive frames over threshold before braking
     min_hold_s: 1.0           # shortest brake, seconds of frame stamps

@@ -11,7 +11,7 @@ import torch
 
 from riskmonitor_ros.checkpoint import load_checkpoint
 from riskmonitor_ros.inference import dtype_of, inference_model, PRECISIONS, resolve_precision
-from riskmonitor_ros.model import predict_risk
+from riskmonitor_ros.model import predict_all, predict_risk
 
 WARM_AGENTS = 64  # agent counts warmed up at load, so that the first real frames are fast
 
@@ -48,6 +48,11 @@ class RiskScorer:
         return score is not None and score > self.record.shift.threshold
 
     @property
+    def horizons_s(self):
+        """Return the time-to-collision horizons in seconds (empty: a model without them)."""
+        return tuple(self.model.cfg.horizon_s)
+
+    @property
     def d(self):
         """Return the token width the checkpoint was trained on."""
         return self.model.cfg.d
@@ -62,12 +67,27 @@ class RiskScorer:
         """Return the ensemble size."""
         return self.model.cfg.n_members
 
+    def _inputs(self, plan_token, motion_tokens):
+        plan = torch.as_tensor(plan_token, device=self.device).view(1, self.d)
+        motion = torch.as_tensor(motion_tokens, device=self.device).unsqueeze(0)
+        mask = torch.ones(motion.shape[:2], dtype=torch.bool, device=self.device)
+        return plan.to(self._dtype), motion.to(self._dtype), mask
+
     def score(self, plan_token, motion_tokens):
         """Return (ensemble risk, member risks (E,)) for plan (d,) and motion (N_a, N_m, d)."""
         with torch.inference_mode():
-            plan = torch.as_tensor(plan_token, device=self.device).view(1, self.d)
-            motion = torch.as_tensor(motion_tokens, device=self.device).unsqueeze(0)
-            plan, motion = plan.to(self._dtype), motion.to(self._dtype)
-            mask = torch.ones(motion.shape[:2], dtype=torch.bool, device=self.device)
-            risk, members = predict_risk(self.model, plan, motion, mask)
+            risk, members = predict_risk(self.model, *self._inputs(plan_token, motion_tokens))
         return float(risk[0]), members[:, 0].cpu().numpy().astype(np.float64)
+
+    def score_all(self, plan_token, motion_tokens):
+        """Return (risk, member risks (E,), horizon risks (H,)) of one frame in one pass.
+
+        The horizon risks are P(collision within each of horizons_s); H is 0 without them.
+        """
+        if not self.horizons_s:
+            risk, members = self.score(plan_token, motion_tokens)
+            return risk, members, np.zeros(0)
+        with torch.inference_mode():
+            out = predict_all(self.model, *self._inputs(plan_token, motion_tokens))
+        return (float(out.risk[0]), out.member_risk[:, 0].cpu().numpy().astype(np.float64),
+                out.horizon_risk[0].cpu().numpy().astype(np.float64))

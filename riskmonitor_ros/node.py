@@ -8,6 +8,7 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -20,7 +21,7 @@ from std_msgs.msg import Bool, Float32
 from std_srvs.srv import SetBool
 
 from riskmonitor_ros import tokens
-from riskmonitor_ros.brake import BrakePolicy, BrakeSettings
+from riskmonitor_ros.brake import BrakePolicy
 from riskmonitor_ros.checkpoint import CheckpointError
 from riskmonitor_ros.monitor_state import MonitorState
 from riskmonitor_ros.node_params import declare_parameters, FAULT_ACTIONS, RUNTIME
@@ -39,6 +40,11 @@ class RiskMonitorNode(Node):
         params = declare_parameters(self, load_scorer=self._load_scorer)
         self.p = params
         self.policy = BrakePolicy(params.brake_settings())
+        self.warning_policy = BrakePolicy(params.warning_settings())
+        horizons = self.scorer.horizons_s
+        self.brake_horizon = (None if not params.brake_horizon_s else  # index, None: the plan
+                              min(range(len(horizons)),
+                                  key=lambda i: abs(horizons[i] - params.brake_horizon_s)))
         self.pairer = FramePairer(slop_ns=int(params.slop_s * 1e9),
                                   expiry_s=params.unmatched_expiry_s)
         self.state = MonitorState(self.scorer.n_members, time.monotonic())
@@ -51,6 +57,9 @@ class RiskMonitorNode(Node):
                                  qos)
         self.risk_pub = self.create_publisher(Float32, '~/risk', qos)
         self.brake_pub = self.create_publisher(Bool, '~/brake', qos)
+        self.warning_pub = self.create_publisher(Bool, '~/warning', qos)
+        self.horizons_pub = (self.create_publisher(Image, '~/risk_horizons', qos) if horizons
+                             else None)
         self.status_pub = self.create_publisher(DiagnosticArray, '~/status', qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_service(SetBool, '~/enable', self._on_enable)
@@ -62,7 +71,11 @@ class RiskMonitorNode(Node):
             f'{self.scorer.n_members}, d {self.scorer.d}, N_m {self.scorer.n_modes}, '
             f'{self.scorer.precision}, '
             f'{"calibrated" if self.scorer.record.calibration else "uncalibrated"}, '
-            f'threshold {params.threshold:.3f} ({params.threshold_mode})')
+            f'threshold {params.threshold:.3f} ({params.threshold_mode}), warning '
+            f'{params.warning_threshold:.3f}, horizons '
+            f'{", ".join(f"{h:g}" for h in horizons) or "none"} s, brake on '
+            + ('the whole plan' if self.brake_horizon is None
+               else f'the {horizons[self.brake_horizon]:g} s horizon'))
 
     def _load_scorer(self, path, device, threads, precision):
         self.scorer = RiskScorer(path, device, threads, precision)
@@ -93,19 +106,26 @@ class RiskMonitorNode(Node):
         return motion
 
     def _score(self, stamp_ns, plan, motion, received_s):
-        risk, members = self.scorer.score(plan, motion)
+        risk, members, horizons = self.scorer.score_all(plan, motion)
         now = time.monotonic()
-        brake = self.policy.update(risk, stamp_ns * 1e-9)  # frame stamps, as offline scoring
+        brake_risk = risk if self.brake_horizon is None else float(horizons[self.brake_horizon])
+        brake = self.policy.update(brake_risk, stamp_ns * 1e-9)  # frame stamps, as offline
+        warning = self.warning_policy.update(risk, stamp_ns * 1e-9)
         latency_ms = (now - received_s) * 1e3
         age_ms = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-6
         self.brake_pub.publish(Bool(data=brake))  # first: what a vehicle acts on
+        self.warning_pub.publish(Bool(data=warning))
         self.risk_pub.publish(Float32(data=risk))
+        if self.horizons_pub is not None:
+            self.horizons_pub.publish(tokens.array_to_image(
+                np.asarray(horizons, np.float32)[None], stamp_ns))
         shift = self.scorer.shift_score(plan, motion)
         shifted = self.scorer.is_shifted(shift)
         self.state.on_scored(now, latency_ms, shifted)
         self.status_pub.publish(status_msgs.frame_status(
             self.get_name(), stamp_ns, risk, members, brake, self.policy.settings.threshold,
-            latency_ms, age_ms, shift, shifted))
+            latency_ms, age_ms, shift, shifted, warning,
+            tuple(zip(self.scorer.horizons_s, horizons))))
 
     def _on_rejected(self, err, now):
         self.state.on_rejected(err.reason, now)
@@ -132,6 +152,7 @@ class RiskMonitorNode(Node):
         else:  # hold (stale) or ignore (invalid): keep the last command
             brake = self.policy.braking
         self.brake_pub.publish(Bool(data=brake))
+        self.warning_pub.publish(Bool(data=brake))  # a fault that brakes warns too
         self.status_pub.publish(status_msgs.fault_status(
             self.get_name(), self.get_clock().now().nanoseconds, fault, message, brake,
             self.policy.settings.threshold))
@@ -147,8 +168,10 @@ class RiskMonitorNode(Node):
         self.state.set_enabled(request.data, now)
         self.pairer.reset()
         self.policy.reset()
+        self.warning_policy.reset()
         if not request.data:
             self.brake_pub.publish(Bool(data=False))
+            self.warning_pub.publish(Bool(data=False))
         response.success = True
         response.message = 'monitor enabled' if request.data else 'monitor disabled'
         self.get_logger().info(response.message)
@@ -170,12 +193,13 @@ class RiskMonitorNode(Node):
         if not merged['timeout_s'] > 0:
             return SetParametersResult(successful=False, reason='timeout_s must be > 0')
         try:
-            settings = BrakeSettings(**{k: merged[k] for k in (
-                'threshold', 'hysteresis', 'engage_frames', 'min_hold_s', 'sequence_gap_s')})
+            settings = self.p.brake_settings(merged)
+            warning = self.p.warning_settings(merged)
         except ValueError as err:
             return SetParametersResult(successful=False, reason=str(err))
         self.p.update(values)
         self.policy.settings = settings
+        self.warning_policy.settings = warning
         return SetParametersResult(successful=True)
 
 

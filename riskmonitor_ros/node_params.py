@@ -10,8 +10,9 @@ FAULT_ACTIONS = {
     'on_invalid': ('brake', 'ignore'),
 }
 # Parameters that may change while the node runs; the others are read-only.
-RUNTIME = ('threshold', 'hysteresis', 'engage_frames', 'min_hold_s', 'sequence_gap_s',
-           'timeout_s', 'on_stale', 'on_invalid')
+RUNTIME = ('threshold', 'warning_threshold', 'hysteresis', 'engage_frames', 'min_hold_s',
+           'sequence_gap_s', 'timeout_s', 'on_stale', 'on_invalid')
+BRAKE_FIELDS = ('hysteresis', 'engage_frames', 'min_hold_s', 'sequence_gap_s')
 
 
 def _float(description, low, high, read_only=False):
@@ -40,11 +41,17 @@ class NodeParams:
         """Return the values of the runtime-changeable parameters."""
         return {name: getattr(self, name) for name in RUNTIME}
 
-    def brake_settings(self):
-        """Return the brake policy settings."""
-        return BrakeSettings(threshold=self.threshold, hysteresis=self.hysteresis,
-                             engage_frames=self.engage_frames, min_hold_s=self.min_hold_s,
-                             sequence_gap_s=self.sequence_gap_s)
+    def brake_settings(self, values=None):
+        """Return the brake policy's settings (of `values`, default the current ones)."""
+        values = values or self.__dict__
+        return BrakeSettings(threshold=values['threshold'],
+                             **{k: values[k] for k in BRAKE_FIELDS})
+
+    def warning_settings(self, values=None):
+        """Return the warning's settings: the brake policy's, at warning_threshold."""
+        values = values or self.__dict__
+        return BrakeSettings(threshold=values['warning_threshold'],
+                             **{k: values[k] for k in BRAKE_FIELDS})
 
 
 def declare_parameters(node, load_scorer):
@@ -79,6 +86,13 @@ def declare_parameters(node, load_scorer):
             _float('brake when the calibrated risk is at or over this (default: from '
                    'threshold_mode)', 0.0, 1.0))
     # The brake defaults are BrakeSettings', which riskmonitor score uses too.
+    declare('warning_threshold', p.threshold, _float(
+        '~/warning engages at this risk of a collision along the whole plan (3 s), through the '
+        'brake policy; default: the brake threshold', 0.0, 1.0))
+    declare('brake_horizon_s', 0.0, _float(
+        'graded braking: ~/brake on the risk of a collision within this horizon (one of the '
+        "checkpoint's time-to-collision horizons, e.g. 1.0) instead of along the whole plan; "
+        '0 = the whole plan', 0.0, 60.0, True))
     declare('hysteresis', BrakeSettings.hysteresis,
             _float('release under threshold * (1 - hysteresis)', 0.0, 0.999))
     declare('engage_frames', BrakeSettings.engage_frames,
@@ -113,4 +127,10 @@ def declare_parameters(node, load_scorer):
         raise ValueError(f'parameter qos_reliability must be reliable or best_effort, got '
                          f'{p.qos_reliability!r}')
     p.brake_settings()  # raises ValueError on an inconsistent combination
+    p.warning_settings()
+    horizons = scorer.horizons_s
+    if p.brake_horizon_s and not any(abs(h - p.brake_horizon_s) < 1e-9 for h in horizons):
+        raise ValueError(f'parameter brake_horizon_s = {p.brake_horizon_s}: the checkpoint has '
+                         + (f'horizons {", ".join(f"{h:g}" for h in horizons)} s'
+                            if horizons else 'no time-to-collision horizons'))
     return p

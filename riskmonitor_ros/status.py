@@ -17,14 +17,20 @@ def _status(name, level, message, values):
 
 
 def frame_status(node_name, stamp_ns, risk, members, brake, threshold, latency_ms, age_ms,
-                 shift_score=None, shifted=False):
-    """Return the ~/status message of one scored frame (stamped with the frame's stamp)."""
+                 shift_score=None, shifted=False, warning=None, horizons=()):
+    """Return the ~/status message of one scored frame (stamped with the frame's stamp).
+
+    horizons: (seconds, risk) pairs of the time-to-collision horizons.
+    """
     # Nine significant digits hold a float32 exactly: a calibrated risk on nominal traffic is
     # often under 1e-4, where six decimals would keep one digit.
     values = [('risk', f'{risk:.9g}')]
     values += [(f'member_{i}_risk', f'{r:.9g}') for i, r in enumerate(members)]
     values += [('brake', str(bool(brake)).lower()), ('threshold', f'{threshold:.6f}'),
                ('latency_ms', f'{latency_ms:.3f}'), ('input_age_ms', f'{age_ms:.3f}')]
+    if warning is not None:
+        values.append(('warning', str(bool(warning)).lower()))
+    values += [(f'risk_within_{h:g}s', f'{r:.9g}') for h, r in horizons]
     if shift_score is not None:
         values += [('shift_score', f'{shift_score:.4f}'), ('shifted', str(bool(shifted)).lower())]
     level = DiagnosticStatus.WARN if brake else DiagnosticStatus.OK

@@ -734,3 +734,77 @@ def test_launch_file_starts_the_node_as_the_readme_says(monkeypatch):
     remaps = {source: target.variable_name for source, target in node['remappings']}
     assert remaps == {'plan_token': 'plan_token_topic', 'motion_tokens': 'motion_tokens_topic'}
     assert all(isinstance(t, fake.LaunchConfiguration) for _, t in node['remappings'])
+
+
+def _horizon_checkpoint(path, seed=0):
+    """Write a randomly initialised RiskMonitor checkpoint with 1, 2 and 3 s horizons."""
+    import torch
+
+    from riskmonitor_ros.model import build_model, ModelConfig
+
+    torch.manual_seed(seed)
+    cfg = ModelConfig(d=D, n_modes=N_MODES, n_members=3, n_heads=4, ffn_dim=32, hidden_dim=16,
+                      horizon_steps=(2, 4, 6))
+    save_checkpoint(path, build_model(cfg), 0.5, {'purpose': 'test'})
+    return path
+
+
+def test_time_to_collision_horizons_warning_and_graded_brake(tmp_path):
+    # ~/risk_horizons carries P(collision within 1, 2, 3 s) with the frame's stamp; ~/warning
+    # follows the whole plan's risk at warning_threshold and, graded, ~/brake the 1 s horizon's
+    # risk at threshold, both through the node's brake policy.
+    ckpt = _horizon_checkpoint(tmp_path / 'horizons.safetensors')
+    scorer = RiskScorer(ckpt, precision='fp32')
+    assert scorer.horizons_s == (1.0, 2.0, 3.0)
+    frames = [(np.random.default_rng(i).normal(size=(1, D)).astype(np.float32),
+               motion_tokens(1 + i % 3, seed=i)) for i in range(8)]  # within QoS depth 10
+    expected = [scorer.score_all(p[0], m) for p, m in frames]
+    risks = np.array([r for r, _, _ in expected])
+    horizons = np.array([h for _, _, h in expected])
+    assert np.all(np.diff(horizons, axis=1) >= -1e-7)  # monotone in the horizon
+    assert np.allclose(horizons[:, -1], risks, atol=1e-6)  # the 3 s horizon is the plan's
+    # The warning engages after the first two frames, the brake at the 1 s horizon's median.
+    threshold, warning_threshold = float(np.median(horizons[:, 0])), float(risks[:2].max()) + 1e-6
+    rig = Rig(tmp_path, ckpt, timeout_s=30.0, precision='fp32', threshold=threshold,
+              warning_threshold=warning_threshold, brake_horizon_s=1.0)
+    try:
+        # Recorders before the node is ready, as the rig's own: discovered with them.
+        warning = rig.client.record(Bool, f'{NODE}/warning')
+        risk_horizons = rig.client.record(Image, f'{NODE}/risk_horizons')
+        rig.wait_ready()
+        assert rig.client.spin_until(
+            lambda: rig.client.node.count_publishers(f'{NODE}/risk_horizons') > 0
+            and rig.client.node.count_publishers(f'{NODE}/warning') > 0, 10)
+        for i, (plan, motion) in enumerate(frames):
+            rig.frame(i, plan, motion)
+        assert rig.client.spin_until(lambda: len(risk_horizons) == len(frames)
+                                     and len(warning) == len(frames), 10), (
+            len(rig.risk), len(risk_horizons), len(warning), rig.node.log())
+    finally:
+        assert rig.close() == 0, rig.node.log()
+    got = np.stack([tokens.image_to_array(m) for _, m in risk_horizons])[:, 0]
+    assert got == pytest.approx(horizons, abs=1e-6)
+    assert [tokens.stamp_to_ns(m.header.stamp) for _, m in risk_horizons] == [
+        stamp(i) for i in range(len(frames))]
+    times = np.array([stamp(i) for i in range(len(frames))]) * 1e-9
+    expect_warning = brake_series(risks, times, BrakeSettings(threshold=warning_threshold))
+    expect_brake = brake_series(horizons[:, 0], times, BrakeSettings(threshold=threshold))
+    assert [m.data for _, m in warning] == list(expect_warning)
+    assert [m.data for _, m in rig.brake] == list(expect_brake)
+    assert any(expect_brake) and any(expect_warning) and not all(expect_warning)
+    assert expect_brake != expect_warning  # graded: two signals, not one
+    values = diagnostic_values(rig.frame_statuses()[0])
+    assert float(values['risk_within_1s']) == pytest.approx(horizons[0, 0], abs=1e-6)
+    assert values['warning'] == str(expect_warning[0]).lower()
+
+
+def test_brake_horizon_the_checkpoint_lacks_is_one_clear_error(tmp_path):
+    ckpt = riskmonitor_checkpoint(tmp_path / 'rm.safetensors')
+    result = subprocess.run(
+        [sys.executable, '-m', 'riskmonitor_ros.node', '--ros-args', '-p',
+         f'checkpoint:={ckpt}', '-p', 'brake_horizon_s:=1.0'],
+        env=ros_env(next_domain_id()), capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert 'brake_horizon_s = 1.0: the checkpoint has no time-to-collision horizons' in \
+        result.stderr
+    assert 'Traceback' not in result.stderr
