@@ -3,7 +3,9 @@ import csv
 import json
 from pathlib import Path
 
-from riskmonitor_ros import checkpoint, recipe, thresholds
+import numpy as np
+
+from riskmonitor_ros import checkpoint, dataset, metrics, recipe, thresholds, training
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.cli.common import add_truncated_argument, format_metrics, load_bags
 
@@ -43,6 +45,22 @@ def mode_report(record, labels, risks):
     return out
 
 
+def horizon_report(model, data, batch_size=256, device='cpu'):
+    """Return AUROC per time-to-collision horizon of the frames that carry per-step losses."""
+    index = np.flatnonzero(data.has_loss_steps)
+    if not index.size:
+        return []
+    risks = training.score_horizons(model, data, index, batch_size, device)[0]
+    labels = dataset.horizon_labels(data, model.cfg.horizon_steps, index)
+    rows = []
+    for h, seconds in enumerate(model.cfg.horizon_s):
+        y = labels[:, h]
+        rows.append({'seconds': seconds, 'frames': int(y.size), 'positives': int(y.sum()),
+                     'auroc': metrics.auroc(y, risks[:, h]) if 0 < y.sum() < y.size
+                     else None})
+    return rows
+
+
 def main(args):
     """Run the verb; return the exit code."""
     model, record = checkpoint.load_checkpoint(args.checkpoint, args.device)
@@ -63,6 +81,12 @@ def main(args):
             print(f'  {mode} threshold {row["threshold"]:.3f}: alarms on '
                   f'{100 * row["false_alarm_rate"]:.1f} % of safe frames, '
                   f'{100 * row["miss_rate"]:.1f} % of collision frames missed')
+    if cfg.horizon_steps:
+        report['horizons'] = horizon_report(model, data, args.batch_size, args.device)
+        for row in report['horizons']:
+            auroc = '–' if row['auroc'] is None else f'{100 * row["auroc"]:.1f} %'
+            print(f'  collision within {row["seconds"]:g} s: {row["positives"]} of '
+                  f'{row["frames"]} frames, AUROC {auroc}')
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report, indent=2, sort_keys=True) + '\n')

@@ -214,3 +214,42 @@ def test_benchmark_world_without_its_extra_is_one_clear_error(verb, without_sim_
     assert any(f"package '{name}'" in lines[0] for name in without_sim_extra.packages), lines[0]
     assert "pip install -e '.[sim]'" in lines[0]
     assert not (tmp_path / 'unused').exists()  # nothing was started
+
+
+def test_eval_reports_auroc_per_time_to_collision_horizon(tmp_path, capsys):
+    # A bag whose frames carry per-step losses (as the benchmark world's), a checkpoint with
+    # 1, 2 and 3 s horizons: eval reports each horizon's frames, collisions and AUROC.
+    import torch
+
+    from riskmonitor_ros import dataset as dataset_mod
+    from riskmonitor_ros.checkpoint import save_checkpoint
+    from riskmonitor_ros.model import build_model, ModelConfig
+
+    rng = np.random.default_rng(0)
+    d, n_modes, steps = 16, 3, []
+    custom = {dataset_mod.META_D: str(d), dataset_mod.META_N_MODES: str(n_modes)}
+    with bag.BagWriter(tmp_path / 'steps', custom_data=custom) as w:
+        for i in range(40):
+            step = np.zeros(6, np.float32)
+            if i % 3:  # two frames in three collide, at step i % 6
+                step[i % 6] = 1.0 + i % 5
+            steps.append(step)
+            w.write_frame(10**9 + i * 5 * 10**8, {
+                bag.PLAN_TOKEN_TOPIC: rng.normal(size=(1, d)).astype(np.float32),
+                bag.MOTION_TOKENS_TOPIC: rng.normal(size=(2 * n_modes, d)).astype(np.float32),
+                bag.COLLISION_LOSS_TOPIC: np.array([[step.sum()]], np.float32),
+                bag.COLLISION_LOSS_STEPS_TOPIC: step[None]})
+    torch.manual_seed(0)
+    cfg = ModelConfig(d=d, n_modes=n_modes, n_members=2, n_heads=4, ffn_dim=32, hidden_dim=16,
+                      horizon_steps=(2, 4, 6))
+    save_checkpoint(tmp_path / 'h.safetensors', build_model(cfg), 0.5, {'purpose': 'test'})
+    out = tmp_path / 'eval.json'
+    assert main(['eval', str(tmp_path / 'h.safetensors'), str(tmp_path / 'steps'),
+                 '--json', str(out), '--quiet']) == 0
+    rows = json.loads(out.read_text())['horizons']
+    steps = np.stack(steps)
+    assert [r['seconds'] for r in rows] == [1.0, 2.0, 3.0]
+    assert [r['positives'] for r in rows] == [int((steps[:, :k].sum(1) > 0).sum())
+                                              for k in (2, 4, 6)]
+    assert all(r['frames'] == 40 and 0.0 <= r['auroc'] <= 1.0 for r in rows)
+    assert 'collision within 1 s' in capsys.readouterr().out
