@@ -132,6 +132,14 @@ def render(state, now_s, colour=False, clock=None):
                      key=lambda k: int(k.split('_')[1]) if k.split('_')[1].isdigit() else 0)
     if members:
         lines.append('members   ' + ' '.join(probability(float(frame[k])) for k in members))
+    horizons = [(k[len('risk_within_'):-1], frame[k]) for k in frame
+                if k.startswith('risk_within_') and k.endswith('s')]
+    if horizons:
+        lines.append('within    ' + '   '.join(f'{h} s {probability(float(v))}'
+                                               for h, v in horizons))
+    if 'warning' in frame:
+        lines.append('warning   ' + (c(' WARNING ', 'yellow') if frame['warning'] == 'true'
+                                     else 'off'))
     if 'shift_score' in frame:
         shifted = frame.get('shifted') == 'true'
         lines.append(f'shift     {_number(frame, "shift_score", "{:.2f}")}   '

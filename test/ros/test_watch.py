@@ -62,6 +62,20 @@ def test_render_shows_small_calibrated_risks_and_the_shift_warning():
     assert 'shift     0.90   like the training frames' in '\n'.join(render(state, 2.5))
 
 
+def test_render_shows_the_horizons_and_the_warning():
+    state = WatchState('/riskmonitor', started_s=0.0)
+    state.on_risk(0.6, 1.0)
+    state.on_status(0, 'clear', {'risk': '0.6', 'brake': 'false', 'threshold': '0.7',
+                                 'warning': 'true', 'risk_within_1s': '0.05',
+                                 'risk_within_2s': '0.3', 'risk_within_3s': '0.6'}, 1.0)
+    text = '\n'.join(render(state, 1.5))
+    assert 'within    1 s 0.050   2 s 0.300   3 s 0.600' in text
+    assert 'warning    WARNING ' in text
+    state.on_status(0, 'clear', {'risk': '0.1', 'warning': 'false'}, 2.0)
+    text = '\n'.join(render(state, 2.5))
+    assert 'warning   off' in text and 'within' not in text
+
+
 def test_render_before_anything_arrived_and_after_a_fault():
     state = WatchState('/rm')
     text = '\n'.join(render(state, state.started_s + 3))
