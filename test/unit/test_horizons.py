@@ -32,12 +32,7 @@ CONFIG_KEYS = {'model', 'd', 'n_modes', 'n_members', 'n_layers', 'n_heads', 'ffn
                'hidden_dim', 'dropout', 'inputs'}
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures('one_torch_thread')
 
 
 def _inputs(b=6, a=4, seed=0, d=D, n_modes=N_MODES):

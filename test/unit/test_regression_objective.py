@@ -46,15 +46,7 @@ def _spearman(a, b):
     return float(np.corrcoef(ranks(np.asarray(a)), ranks(np.asarray(b)))[0, 1])
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Train on one thread, then restore the session's thread count."""
-    # The matmuls are tiny: a second thread beside a busy CPU made the 20-epoch test ten
-    # times slower (7 s against 70 s).
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures('one_torch_thread')
 
 
 def _settings(**kw):
