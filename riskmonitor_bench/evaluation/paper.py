@@ -491,7 +491,8 @@ def regression(bench):
     bench.log('regression: RiskMonitor regressing log(1 + collision loss)')
     train = training.TrainSettings(epochs=s.epochs, mixup_alpha=s.mixup_alpha, seed=s.seed,
                                    objective='regression')
-    cfg = recipe.Recipe(ensemble=s.members).config(train_set.tokens, s.members)
+    cfg = recipe.Recipe(ensemble=s.members, horizon_steps=()).config(train_set.tokens,
+                                                                     s.members)
     model, _ = training.train_ensemble(train_set.tokens, np.arange(len(train_set.tokens)), cfg,
                                        train, progress=False)
     out = {}
