@@ -19,7 +19,7 @@ import torch
 
 from riskmonitor_ros import bag, brake, dataset, inference, metrics
 from riskmonitor_ros.inference import inference_model
-from riskmonitor_ros.model import predict_risk
+from riskmonitor_ros.model import predict_all, predict_risk
 
 # The padder copies read-only message arrays into its buffers (torch.from_numpy only as the
 # source of a copy_, never written): torch's warning about non-writable arrays does not apply.
@@ -44,6 +44,7 @@ class BagScores:
     brake: np.ndarray  # (F,) bool
     report: bag.ReadReport
     shift_score: np.ndarray = None  # (F,) float32, NaN for a checkpoint without shift statistics
+    horizon_risk: np.ndarray = None  # (H, F) float32: P(collision within each horizon)
 
     @property
     def labelled(self):
@@ -198,12 +199,16 @@ def brake_decisions(risk, stamp_ns, settings):
 
 
 def _predict(model, batch, device):
-    """Return (risk (B,), member risks (E, B)) of a padded batch, in the batch's dtype."""
+    """Return (risk (B,), member risks (E, B), horizon risks (H, B)) of a padded batch."""
     motion = batch.motion_tokens.to(device)
     plan = torch.from_numpy(batch.plan_token).to(device, motion.dtype)
     mask = torch.from_numpy(np.arange(motion.shape[1]) < batch.n_agents[:, None]).to(device)
-    risk, members = predict_risk(model, plan, motion, mask)
-    return risk.cpu().numpy(), members.cpu().numpy()
+    if not model.cfg.horizon_steps:
+        risk, members = predict_risk(model, plan, motion, mask)
+        return risk.cpu().numpy(), members.cpu().numpy(), np.zeros((0, len(risk)), np.float32)
+    out = predict_all(model, plan, motion, mask)
+    return (out.risk.cpu().numpy(), out.member_risk.cpu().numpy(),
+            out.horizon_risk.T.float().cpu().numpy())
 
 
 def _shift_scores(shift_model, batch):
@@ -229,6 +234,7 @@ class FrameScores:
     risk: np.ndarray  # (F,) float32
     member_risk: np.ndarray  # (E, F) float32
     shift_score: np.ndarray  # (F,) float32, NaN without shift statistics
+    horizon_risk: np.ndarray  # (H, F) float32, H = 0 for a model without horizons
 
     @classmethod
     def concatenate(cls, items, n_members):
@@ -237,7 +243,7 @@ class FrameScores:
         if not columns:
             return cls(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.float32),
                        np.zeros(0, np.float32), np.zeros((n_members, 0), np.float32),
-                       np.zeros(0, np.float32))
+                       np.zeros(0, np.float32), np.zeros((0, 0), np.float32))
         return cls(*(np.concatenate(c, axis=-1) for c in columns))
 
 
@@ -252,9 +258,9 @@ def score_batches(model, batches, precision, device='cpu', progress=None, prefet
     model = inference_model(model, precision)
     parts = []
     for batch in _prefetch(batches) if prefetch else batches:
-        risk, members = _predict(model, batch, device)
+        risk, members, horizons = _predict(model, batch, device)
         parts.append(FrameScores(batch.stamp_ns, batch.n_agents, batch.collision_loss, risk,
-                                 members, _shift_scores(shift_model, batch)))
+                                 members, _shift_scores(shift_model, batch), horizons))
         if progress is not None:
             progress.update(len(risk))
     return FrameScores.concatenate(parts, model.cfg.n_members)
@@ -291,7 +297,7 @@ def with_brakes(path, frames, report, settings):
     return BagScores(Path(path), frames.stamp_ns, sequence, frames.n_agents,
                      frames.collision_loss, frames.risk, frames.member_risk,
                      brake_decisions(frames.risk, frames.stamp_ns, settings), report,
-                     frames.shift_score)
+                     frames.shift_score, frames.horizon_risk)
 
 
 def _stats(risk, braked, onsets, sequences):
@@ -335,18 +341,20 @@ def summarize(results):
     return {'bags': per_bag, 'all': overall}
 
 
-def write_csv(results, path, shift_threshold=None):
+def write_csv(results, path, shift_threshold=None, horizons_s=()):
     """Write one row per frame: bag, stamp_ns, sequence, n_agents, label, risks, brake, shift.
 
     shift_score is empty for a checkpoint without shift statistics; `shifted` says whether it
-    is over shift_threshold (the checkpoint's warning level; empty without one).
+    is over shift_threshold (the checkpoint's warning level; empty without one). horizons_s:
+    the time-to-collision horizons, one risk_within_<h>s column each.
     """
     n_members = results[0].member_risk.shape[0]
     with open(path, 'w', newline='') as f:
         writer = csv.writer(f)
         writer.writerow(['bag', 'stamp_ns', 'sequence', 'n_agents', 'label', 'risk']
                         + [f'member_{i}_risk' for i in range(n_members)]
-                        + ['brake', 'shift_score', 'shifted'])
+                        + ['brake', 'shift_score', 'shifted']
+                        + [f'risk_within_{h:g}s' for h in horizons_s])
         for r in results:
             labels = r.labels.astype(int).astype(str) if r.labelled else np.full(r.risk.size, '')
             columns = [itertools.repeat(str(r.path)), r.stamp_ns.tolist(), r.sequence.tolist(),
@@ -359,6 +367,8 @@ def write_csv(results, path, shift_threshold=None):
             columns.append(['' if np.isnan(x) else f'{x:.6g}' for x in shift.tolist()])
             columns.append(['' if np.isnan(x) or shift_threshold is None
                             else str(int(x > shift_threshold)) for x in shift.tolist()])
+            if horizons_s:
+                columns += [[f'{x:.6f}' for x in h.tolist()] for h in r.horizon_risk]
             writer.writerows(zip(*columns))
 
 

@@ -111,7 +111,7 @@ def _join(model, path, parts, settings, kwargs, allow_truncated, progress):
         pieces.append(bag_scoring.FrameScores(
             *(np.insert(getattr(frames, f), positions, getattr(scored, f)[..., take], axis=-1)
               for f in ('stamp_ns', 'n_agents', 'collision_loss', 'risk', 'member_risk',
-                        'shift_score'))))
+                        'shift_score', 'horizon_risk'))))
     report = bag.ReadReport(messages=sum(r.messages for _, r, _ in parts),
                             frames=sum(r.frames for _, r, _ in parts) + len(joined))
     bag.count_incomplete(report, stitched.incomplete, set(require))

@@ -105,7 +105,8 @@ def main(args):
     args.out.mkdir(parents=True, exist_ok=True)
     names = bag_names(results)
     bag_scoring.write_csv(results, args.out / 'frames.csv',
-                          None if record.shift is None else record.shift.threshold)
+                          None if record.shift is None else record.shift.threshold,
+                          model.cfg.horizon_s)
     summary = bag_scoring.summarize(results)
     summary.update(
         checkpoint=str(args.checkpoint), model=model.cfg.model, members=model.cfg.n_members,

@@ -269,3 +269,28 @@ def test_score_gives_each_frame_its_shift_score(tmp_path):
         rows = _rows(out / 'frames.csv')
         assert [float(r['shift_score']) for r in rows] == pytest.approx(expected, rel=1e-4)
         assert [r['shifted'] for r in rows] == [str(int(x > threshold)) for x in expected]
+
+
+def test_score_writes_each_horizons_risk(files, tmp_path):
+    # A checkpoint with 1, 2 and 3 s horizons: frames.csv carries P(collision within each), as
+    # the node computes them (RiskScorer.score_all), in one process and in workers.
+    from riskmonitor_ros.frame_scorer import RiskScorer
+
+    torch.manual_seed(1)
+    cfg = ModelConfig(d=D, n_modes=6, n_members=3, n_heads=4, ffn_dim=32, hidden_dim=16,
+                      horizon_steps=(2, 4, 6))
+    ckpt = tmp_path / 'horizons.safetensors'
+    save_checkpoint(ckpt, build_model(cfg), 0.5)
+    scorer = RiskScorer(ckpt, precision='fp32')
+    expected = np.array([scorer.score_all(f.tensors[bag.PLAN_TOKEN_TOPIC][0],
+                                          f.tensors[bag.MOTION_TOKENS_TOPIC].reshape(-1, 6, D))[2]
+                         for f in bag.iter_frames(files / 'drives')])
+    for workers in ('1', '2'):
+        out = tmp_path / workers
+        assert main(['score', str(ckpt), str(files / 'drives'), '--out', str(out),
+                     '--precision', 'fp32', '--workers', workers, '--no-plots',
+                     '--quiet']) == 0
+        rows = _rows(out / 'frames.csv')
+        got = np.array([[float(r[f'risk_within_{h}s']) for h in (1, 2, 3)] for r in rows])
+        assert got == pytest.approx(expected, abs=1e-5)
+        assert [float(r['risk']) for r in rows] == pytest.approx(got[:, 2], abs=1e-5)
