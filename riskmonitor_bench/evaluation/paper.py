@@ -602,9 +602,9 @@ def learning_curve(bench):
     except FileNotFoundError:
         chosen = {}
     points = []
+    # Whole runs, in bag order, up to n_frames: each point holds the points before it.
+    ends = np.flatnonzero(np.diff(pool.frames.sequence, append=-1) != 0) + 1
     for n_frames in s.learning_curve_frames:
-        # Whole runs, in bag order, up to n_frames: each point holds the points before it.
-        ends = np.flatnonzero(np.diff(pool.frames.sequence, append=-1) != 0) + 1
         cut = int(ends[np.searchsorted(ends, min(n_frames, ends[-1]))])
         train = pool.subset(np.arange(cut), f'train_nominal_{n_frames}')
         for name in LEARNED:
