@@ -28,6 +28,7 @@ KINDS = (WAYPOINTS, TRAJECTORIES, MODE_SCORES, BOXES)
 FEATURES = ('riskmonitor_logit', 'rbd_all_log1p', 'rbd_top_log1p', 'gmm_logit')
 # GMM's sigma0 candidates, m^2: a step-1 standard deviation from 0.22 m to 4.5 m.
 SIGMA0_GRID = tuple(float(s) for s in np.geomspace(0.05, 20.0, 25))
+CV_FOLDS = 5  # folds of the stacker's cross-validated validation AP (by sequence)
 PROBABILITY_EPS = 1e-6
 
 
@@ -241,10 +242,37 @@ def fit_stacker(token_risk, scores, labels, sigma0, l2=1e-2):
     return fusion
 
 
-def fit_fusion(token_risk, frames, labels, sigma0_grid=SIGMA0_GRID, l2=1e-2):
+def cross_validated_ap(token_risk, scores, labels, groups, sigma0, l2=1e-2, folds=CV_FOLDS):
+    """Return the AP of the stacker's out-of-fold risks, folds by group (sequence); or None.
+
+    Each fold's frames are scored by a stacker fitted on the other folds, so the figure can be
+    set beside the tokens' own validation AP to choose between the two monitors on validation
+    (the stacker's in-sample AP would favour it). None when a fold's complement lacks a class.
+    """
+    labels = np.asarray(labels, bool)
+    token_risk = np.asarray(token_risk, np.float64)
+    unique = np.unique(np.asarray(groups))
+    fold_of = dict(zip(unique, np.random.default_rng(0).permutation(unique.size) % folds))
+    fold = np.array([fold_of[g] for g in groups])
+    out = np.empty(labels.size)
+    for k in range(folds):
+        held = fold == k
+        if not held.any():
+            continue
+        rest = ~held
+        if labels[rest].all() or not labels[rest].any():
+            return None
+        stacker = fit_stacker(token_risk[rest], scores[rest], labels[rest], sigma0, l2)
+        out[held] = stacker.risk(token_risk[held], scores[held])
+    return metrics.average_precision(labels, out)
+
+
+def fit_fusion(token_risk, frames, labels, sigma0_grid=SIGMA0_GRID, l2=1e-2, groups=None):
     """Return the Fusion fitted on validation: sigma0 by GMM's AP, then the stacker.
 
-    token_risk (F,) the monitor's risks, frames F Geometry, labels (F,) bool.
+    token_risk (F,) the monitor's risks, frames F Geometry, labels (F,) bool. groups (F,):
+    the frames' sequences; given, the record's validation also holds the stacker's
+    cross-validated AP ('ap_fused_cv', cross_validated_ap).
     """
     labels = np.asarray(labels, bool)
     if not labels.any() or labels.all():
@@ -253,4 +281,14 @@ def fit_fusion(token_risk, frames, labels, sigma0_grid=SIGMA0_GRID, l2=1e-2):
     by_sigma = {s: geometric_scores(frames, s) for s in sigma0_grid}
     gmm_ap = {s: metrics.average_precision(labels, v[:, 2]) for s, v in by_sigma.items()}
     sigma0 = max(gmm_ap, key=gmm_ap.get)
-    return fit_stacker(token_risk, by_sigma[sigma0], labels, sigma0, l2)
+    fusion = fit_stacker(token_risk, by_sigma[sigma0], labels, sigma0, l2)
+    if groups is not None:
+        fusion.validation['ap_fused_cv'] = cross_validated_ap(
+            token_risk, by_sigma[sigma0], labels, groups, sigma0, l2)
+    return fusion
+
+
+def beats_tokens(fusion):
+    """Return whether a fusion's cross-validated validation AP is above the tokens' alone."""
+    cv = fusion.validation.get('ap_fused_cv')
+    return cv is not None and cv > fusion.validation['ap_tokens']

@@ -65,6 +65,7 @@ class Fitted:
     thresholds: dict = field(default_factory=dict)  # thresholds.record_risks of validation
     shift: object = None  # shift.ShiftModel of the training frames
     fusion: object = None  # fusion.Fusion with the planner's geometry (train_checkpoint)
+    fusion_validation: dict = None  # the fitted fusion's validation record, kept or not
 
 
 def split(data, recipe):
@@ -248,8 +249,12 @@ def train_checkpoint(data, out, recipe, weights_dtype='float32', device='cpu', p
     """Split `data`, fit the recipe, write the checkpoint to `out`; return (Fitted, split).
 
     fuse_geometry: also fit the fused monitor (fusion.py) on the validation frames, from the
-    bags' prediction topics, and record it (Fitted.fusion).
+    bags' prediction topics, and record it (Fitted.fusion); 'auto' records it only when its
+    cross-validated validation AP is above the tokens' (fusion.beats_tokens), so the checkpoint
+    is the better of the two monitors on validation.
     """
+    if fuse_geometry not in (False, True, 'auto'):
+        raise ValueError(f"fuse_geometry must be False, True or 'auto', got {fuse_geometry!r}")
     train_idx, val_idx = split(data, recipe)
     log(f'{len(data)} frames in {np.unique(data.sequence).size} sequences: train '
         f'{train_idx.size} ({int(data.labels[train_idx].sum())} collision), validation '
@@ -261,12 +266,33 @@ def train_checkpoint(data, out, recipe, weights_dtype='float32', device='cpu', p
         val_risk = training.score_folded(inference_model(fitted.model, 'fp32'), data,
                                          val_idx)[0]
         fitted.fusion = fusion.fit_fusion(val_risk, [geometry[i] for i in val_idx],
-                                          data.labels[val_idx])
-        extra['fusion'] = fitted.fusion.to_dict()
+                                          data.labels[val_idx], groups=data.sequence[val_idx])
+        v = fitted.fusion_validation = fitted.fusion.validation
+        cv = 'n/a' if v['ap_fused_cv'] is None else f"{100 * v['ap_fused_cv']:.1f}"
+        keep = fuse_geometry is True or fusion.beats_tokens(fitted.fusion)
+        log(f"fused monitor: validation AP {cv} (cross-validated) against the tokens' "
+            f"{100 * v['ap_tokens']:.1f}: {'kept' if keep else 'not kept'}")
+        if keep:
+            extra['fusion'] = fitted.fusion.to_dict()
+        else:
+            fitted.fusion = None
     checkpoint.save_checkpoint(out, fitted.model, fitted.threshold,
                                record(fitted, data, train_idx, val_idx, recipe, extra),
                                weights_dtype, fitted.shift)
     return fitted, (train_idx, val_idx)
+
+
+def evaluate_fusion(fusion_, token_risk, data):
+    """Return (the metrics of a checkpoint's fused monitor at its threshold, fused risks).
+
+    token_risk: the checkpoint's own risks of data's frames (evaluate's); the geometry comes
+    from the bags' prediction topics, as the node receives it.
+    """
+    fused = fusion_.score(token_risk, fusion.load_geometry(data, data.n_modes))
+    report = {**metrics.classification_report(data.labels, fused),
+              'threshold': float(fusion_.threshold),
+              'alarms': int((fused >= fusion_.threshold).sum())}
+    return report, fused
 
 
 def evaluate(model, threshold, data, batch_size=256, device='cpu', progress=False):

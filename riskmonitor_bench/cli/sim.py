@@ -14,6 +14,7 @@ from riskmonitor_bench.sim.perception import (PerceptionConfig, perception_name,
 HELP = 'Run benchmark scenarios closed-loop, generate token bags, train the planner.'
 FORMATTER = argtypes.HelpFormatter
 USER_ERRORS = (PlannerPerceptionError,)
+FUSE_CHOICES = {'auto': 'auto', 'on': True, 'off': False}  # --fuse-geometry
 
 
 def _common(parser, planner=True):
@@ -118,6 +119,10 @@ def add_arguments(parser):
                             "e.g. an interrupted run's or `bench paper`'s data bags")
     regen.add_argument('--install', action='store_true',
                        help='copy planner, checkpoint and sample bags over the committed ones')
+    regen.add_argument('--fuse-geometry', choices=FUSE_CHOICES, default='auto',
+                       help="fit the fused monitor (tokens stacked with the planner's geometric "
+                            "risks) into the checkpoint: auto keeps it only when its "
+                            "cross-validated validation AP is above the tokens' alone")
     _perception_arg(regen)
     _common(regen, planner=False)
     stats = sub.add_parser(
@@ -225,6 +230,6 @@ def main(args):
     figures = pipeline.regenerate(args.out, args.scale, args.seed, args.workers,
                                   args.planner_epochs, args.monitor_epochs, args.install,
                                   not args.quiet, args.planner, args.expert, args.reuse_bags,
-                                  _perception(args))
+                                  _perception(args), FUSE_CHOICES[args.fuse_geometry])
     print(json.dumps(figures, indent=2, sort_keys=True))
     return 0

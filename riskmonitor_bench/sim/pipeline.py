@@ -93,7 +93,7 @@ def check_planner_perception(planner, info, perception):
 
 def regenerate(out_dir, scale=1.0, seed=0, workers=2, planner_epochs=PLANNER_EPOCHS,
                monitor_epochs=20, install=False, progress=True, planner=None, expert=EXPERT,
-               reuse_bags=False, perception=None):
+               reuse_bags=False, perception=None, fuse_geometry='auto'):
     """Run the whole pipeline into out_dir; return the figures (also in out_dir/figures.json).
 
     planner: weights of an already trained planner to use instead of steps 1-2 (trained under
@@ -101,7 +101,8 @@ def regenerate(out_dir, scale=1.0, seed=0, workers=2, planner_epochs=PLANNER_EPO
     bags of step 3 already in out_dir/bags that hold exactly the runs it would make
     (generate.existing_bag_summary), e.g. those of an interrupted regeneration or of `bench
     paper`'s data stage, which makes the same ones. perception: the PerceptionConfig of every
-    run, the planner's training included (default ideal).
+    run, the planner's training included (default ideal). fuse_geometry: the checkpoint's
+    fused monitor, as recipe.train_checkpoint's (default 'auto': kept when better on val).
     """
     perception = perception or PerceptionConfig()
     out = Path(out_dir)
@@ -128,7 +129,8 @@ def regenerate(out_dir, scale=1.0, seed=0, workers=2, planner_epochs=PLANNER_EPO
             path, split, set_name, _scaled(runs, scale), planner_path, seed, workers,
             overwrite=True, progress=progress, perception=perception, reuse=reuse_bags)
     checkpoint = out / 'default_riskmonitor.safetensors'
-    figures.update(train_default_checkpoint(checkpoint, bags, monitor_epochs, seed, progress))
+    figures.update(train_default_checkpoint(checkpoint, bags, monitor_epochs, seed, progress,
+                                            fuse_geometry))
     figures.update(write_samples(out / 'samples', planner_path, seed, workers, progress,
                                  perception))
     figures['seconds'] = round(time.perf_counter() - start, 1)
@@ -138,25 +140,34 @@ def regenerate(out_dir, scale=1.0, seed=0, workers=2, planner_epochs=PLANNER_EPO
     return figures
 
 
-def train_default_checkpoint(path, bags, epochs=20, seed=0, progress=True):
+def train_default_checkpoint(path, bags, epochs=20, seed=0, progress=True, fuse_geometry='auto'):
     """Train the default checkpoint on the train bags, evaluate it on the test bags.
 
     bags: {(split, set name): bag path}. Returns the test figures
-    {'riskmonitor_test_<set>': metrics}.
+    {'riskmonitor_test_<set>': metrics}, the fused monitor's ('fused_test_<set>') when the
+    checkpoint has one, and the fusion's validation record ('fusion_validation').
     """
     precision = inference.resolve_precision('auto', 'cpu')
     train = dataset.load_dataset([bags['train', s] for s in ('nominal', 'critical')],
                                  bf16=precision == 'bf16')
     settings = training.TrainSettings(epochs=epochs, seed=seed, precision=precision)
-    recipe.train_checkpoint(train, path, recipe.Recipe(settings=settings), 'bfloat16',
-                            progress=progress, log=print if progress else (lambda _: None))
+    fitted, _ = recipe.train_checkpoint(train, path, recipe.Recipe(settings=settings),
+                                        'bfloat16', progress=progress,
+                                        log=print if progress else (lambda _: None),
+                                        fuse_geometry=fuse_geometry)
     model, record = load_checkpoint(path)
     figures = {}
+    if fitted.fusion_validation is not None:
+        figures['fusion_validation'] = {**fitted.fusion_validation,
+                                        'kept': record.fusion is not None}
     for set_name in ('nominal', 'critical'):
         test = dataset.load_dataset([bags['test', set_name]], d=model.cfg.d,
                                     n_modes=model.cfg.n_modes)
-        figures[f'riskmonitor_test_{set_name}'] = recipe.evaluate(model, record.threshold,
-                                                                  test)[0]
+        report, risks = recipe.evaluate(model, record.threshold, test)
+        figures[f'riskmonitor_test_{set_name}'] = report
+        if record.fusion is not None:
+            figures[f'fused_test_{set_name}'] = recipe.evaluate_fusion(record.fusion, risks,
+                                                                       test)[0]
     return figures
 
 

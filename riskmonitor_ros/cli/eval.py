@@ -8,7 +8,6 @@ import numpy as np
 from riskmonitor_ros import checkpoint, dataset, metrics, recipe, thresholds, training
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.cli.common import add_truncated_argument, format_metrics, load_bags
-from riskmonitor_ros.fusion import load_geometry
 
 HELP = 'Evaluate a checkpoint on token bags: AUROC, AP, Pr30/50/70/100, ECE.'
 
@@ -90,14 +89,11 @@ def main(args):
                   f'{row["frames"]} frames, AUROC {auroc}')
     fused = None
     if record.fusion is not None:  # the node's fused risk, from the bags' geometry topics
-        fusion = record.fusion
-        fused = fusion.score(risks, load_geometry(data, cfg.n_modes))
-        report['fused'] = {**metrics.classification_report(data.labels, fused),
-                           'threshold': fusion.threshold,
-                           'alarms': int((fused >= fusion.threshold).sum())}
+        report['fused'], fused = recipe.evaluate_fusion(record.fusion, risks, data)
         print("fused with the planner's geometry (the node's ~/risk when it receives it):")
         print(format_metrics(report['fused']))
-        print(f'alarms at fused_threshold {fusion.threshold:.3f}: {report["fused"]["alarms"]}')
+        print(f'alarms at fused_threshold {record.fusion.threshold:.3f}: '
+              f'{report["fused"]["alarms"]}')
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report, indent=2, sort_keys=True) + '\n')

@@ -65,6 +65,28 @@ def test_fusion_beats_each_input_on_fresh_frames():
     assert 0 < fused.threshold < 1
 
 
+def test_cross_validated_ap_holds_out_whole_sequences_and_decides_on_validation():
+    rng = np.random.default_rng(2)
+    val = _frames(3000, rng)
+    groups = np.repeat(np.arange(100), 30)  # 100 sequences of 30 frames
+    scores = np.stack([val.rbd, val.rbd, val.gmm], axis=1)
+    cv = fusion.cross_validated_ap(val.monitor, scores, val.labels, groups, sigma0=1.0)
+    in_sample = fusion.fit_stacker(val.monitor, scores, val.labels, 1.0)
+    # Out of fold the stacker still beats both inputs here, and in sample it is no worse.
+    ap_monitor = average_precision_score(val.labels, val.monitor)
+    assert ap_monitor + 0.05 < cv <= in_sample.validation['ap_fused'] + 0.01
+    in_sample.validation['ap_fused_cv'] = cv
+    assert fusion.beats_tokens(in_sample)
+    # Tokens that already rank every frame right cannot be beaten: the tokens are kept alone.
+    perfect = np.where(val.labels, 0.9, 0.1)
+    in_sample.validation.update(ap_tokens=1.0, ap_fused_cv=fusion.cross_validated_ap(
+        perfect, scores, val.labels, groups, sigma0=1.0))
+    assert not fusion.beats_tokens(in_sample)
+    # A fold whose complement holds one class only gives no figure (and never 'beats').
+    assert fusion.cross_validated_ap(val.monitor, scores, np.arange(3000) < 30, groups,
+                                     sigma0=1.0) is None
+
+
 def test_fusion_needs_both_classes_and_a_fit():
     rng = np.random.default_rng(2)
     frames = _frames(100, rng)
