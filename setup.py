@@ -6,6 +6,7 @@ from setuptools import find_packages, setup
 PACKAGE = 'riskmonitor_ros'
 # motmetrics: the CLEAR MOT counts of the nuScenes tracking protocol (sim/perception_stats.py)
 SIM = ['highway-env==1.12.1', 'gymnasium==1.4.0', 'scipy>=1.9', 'motmetrics==1.4.0']
+ONNX = ['onnx>=1.16', 'onnxruntime>=1.18', 'onnxscript>=0.2']
 
 
 def tree(directory):
@@ -57,7 +58,9 @@ setup(
             'ros-jazzy-common-interfaces',
             'ros-jazzy-rmw-fastrtps-cpp',
         ],
-        'test': SIM + [
+        # ONNX export (`riskmonitor export`) and the node's and score's onnxruntime backend.
+        'onnx': ONNX,
+        'test': SIM + ONNX + [
             'pytest>=7', 'pytest-xdist>=3.5', 'scikit-learn>=1.3', 'flake8>=6', 'rosbags>=0.11',
             # colcon, to build the package in a workspace as a ROS 2 user would
             'colcon-core', 'colcon-python-setup-py', 'colcon-ros', 'colcon-package-information',

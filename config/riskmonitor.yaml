@@ -2,10 +2,11 @@
 # live in the checkpoint; set `threshold` here only to override the checkpoint's.
 riskmonitor:
   ros__parameters:
-    checkpoint: ''            # empty: the checkpoint bundled with the package
-    device: cpu               # cpu or cuda
-    precision: auto           # bf16 | fp32 | auto (bf16 where the CPU has native bf16)
-    threads: 1                # torch CPU threads: 1 is fastest for N_a ~50, 2 for N_a ~300
+    checkpoint: ''            # .safetensors, or .onnx with backend onnxruntime; empty: the bundled one
+    backend: torch            # torch | onnxruntime (the onnx extra)
+    device: cpu               # cpu or cuda (torch)
+    precision: auto           # fp32 | bf16 (torch) | int8 (onnxruntime) | auto (fastest, timed at start-up)
+    threads: 1                # CPU threads: 1 is fastest for N_a ~50, 2 for N_a ~300
     brake_horizon_s: 0.0      # > 0: brake on that time-to-collision horizon's risk (graded)
     hysteresis: 0.2           # release under threshold * (1 - hysteresis)
     engage_frames: 1          # consecutive frames over threshold before braking

@@ -83,7 +83,7 @@ class RiskMonitorNode(Node):
         self.get_logger().info(
             f'{self.scorer.path.name}: {self.scorer.record.config.model} x'
             f'{self.scorer.n_members}, d {self.scorer.d}, N_m {self.scorer.n_modes}, '
-            f'{self.scorer.precision}, '
+            f'{self.scorer.describe()}, '
             f'{"calibrated" if self.scorer.record.calibration else "uncalibrated"}, '
             f'threshold {params.threshold:.3f} ({params.threshold_mode}), warning '
             f'{params.warning_threshold:.3f}, horizons '
@@ -94,8 +94,8 @@ class RiskMonitorNode(Node):
                f'; fused with the planner\'s geometry (threshold {params.fused_threshold:.3f}, '
                f'geometry_inputs {params.geometry_inputs})'))
 
-    def _load_scorer(self, path, device, threads, precision):
-        self.scorer = RiskScorer(path, device, threads, precision)
+    def _load_scorer(self, path, device, threads, precision, backend):
+        self.scorer = RiskScorer(path, device, threads, precision, backend)
         return self.scorer
 
     def _on_token(self, kind, msg):

@@ -3,13 +3,13 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 
 from riskmonitor_ros import thresholds
 from riskmonitor_ros.brake import BrakeSettings
+from riskmonitor_ros.fusion import GEOMETRY_INPUTS
 from riskmonitor_ros.resources import DEFAULT_CHECKPOINT
 
 FAULT_ACTIONS = {
     'on_stale': ('brake', 'hold', 'release'),
     'on_invalid': ('brake', 'ignore'),
 }
-GEOMETRY_INPUTS = ('auto', 'required', 'off')
 # Parameters that may change while the node runs; the others are read-only.
 RUNTIME = ('threshold', 'warning_threshold', 'hysteresis', 'engage_frames', 'min_hold_s',
            'sequence_gap_s', 'timeout_s', 'on_stale', 'on_invalid')
@@ -63,15 +63,21 @@ def declare_parameters(node, load_scorer):
         value = node.declare_parameter(name, default, descriptor).value
         setattr(p, name, value)
 
-    declare('checkpoint', '', _text('RiskMonitor checkpoint (.safetensors); empty: the one '
-                                    'bundled with the package', True))
+    declare('checkpoint', '', _text('RiskMonitor checkpoint (.safetensors) or its ONNX export '
+                                    '(.onnx, backend onnxruntime); empty: the one bundled with '
+                                    'the package', True))
+    declare('backend', 'torch', _text(
+        'torch or onnxruntime (the onnx extra; a .safetensors checkpoint is exported in memory '
+        'at start-up, a .onnx file is read as it is)', True))  # RiskScorer refuses other values
     declare('device', 'cpu', _text('torch device: cpu or cuda', True))
-    declare('threads', 0, _int('torch CPU threads, 0 = torch default', 0, 64, True))
+    declare('threads', 0, _int('CPU threads of the backend, 0 = its default (torch: all '
+                               'cores, onnxruntime: one)', 0, 64, True))
     declare('precision', 'auto', _text(
-        'bf16, fp32 or auto (bf16 where the CPU or GPU has native bf16; there it is faster; '
-        'bundled checkpoint: risks within 6e-3 of fp32)', True))  # RiskScorer refuses other values
+        'fp32; bf16 (torch) or int8 (onnxruntime); auto: the fastest of the backend\'s, timed '
+        'at start-up (a lower one only when 10 % faster than fp32). docs/performance.md has '
+        'the accuracy cost of each on the test bags', True))
     scorer = load_scorer(p.checkpoint or str(DEFAULT_CHECKPOINT), p.device, p.threads,
-                         p.precision)
+                         p.precision, p.backend)
     declare('threshold_mode', 'max_f1', _text(
         "how the default threshold comes from the checkpoint's validation frames: max_f1, "
         'false_alarm (at most false_alarm_budget of safe frames alarmed) or miss (conformal: '

@@ -14,6 +14,7 @@ from riskmonitor_ros.checkpoint import CheckpointError
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.cli import demo as demo_verb
 from riskmonitor_ros.cli import eval as eval_verb
+from riskmonitor_ros.cli import export as export_verb
 from riskmonitor_ros.cli import record as record_verb
 from riskmonitor_ros.cli import replay as replay_verb
 from riskmonitor_ros.cli import score as score_verb
@@ -27,6 +28,7 @@ from riskmonitor_ros.tokens import TokenContractError
 VERBS = {
     'train': train_verb,
     'eval': eval_verb,
+    'export': export_verb,
     'score': score_verb,
     'watch': watch_verb,
     'replay': replay_verb,

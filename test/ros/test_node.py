@@ -90,10 +90,17 @@ def rig_factory(tmp_path):
         assert rig.close() == 0, rig.node.log()
 
 
-@pytest.mark.parametrize('precision', ['fp32', 'bf16'])
-def test_scores_paired_frames_like_the_offline_scorer(rig_factory, tmp_path, precision):
+@pytest.mark.parametrize('backend,precision,model_file', [
+    ('torch', 'fp32', 'safetensors'), ('torch', 'bf16', 'safetensors'),
+    ('onnxruntime', 'fp32', 'onnx'), ('onnxruntime', 'int8', 'safetensors')])
+def test_scores_paired_frames_like_the_offline_scorer(rig_factory, tmp_path, backend, precision,
+                                                      model_file):
     ckpt = riskmonitor_checkpoint(tmp_path / 'rm.safetensors')
-    rig = rig_factory(ckpt, timeout_s=30.0, precision=precision)
+    if model_file == 'onnx':  # the export a C++ stack would load, read by the node as it is
+        from riskmonitor_ros import onnx_model
+        onnx_model.export(ckpt, tmp_path / 'rm.onnx')
+        ckpt = tmp_path / 'rm.onnx'
+    rig = rig_factory(ckpt, timeout_s=30.0, precision=precision, backend=backend)
     agents = [3, 0, 1, 5]
     frames = [(np.random.default_rng(i).normal(size=(1, D)).astype(np.float32),
                motion_tokens(n, seed=i)) for i, n in enumerate(agents)]
@@ -101,9 +108,10 @@ def test_scores_paired_frames_like_the_offline_scorer(rig_factory, tmp_path, pre
         rig.frame(i, plan, motion)
     assert rig.client.spin_until(lambda: len(rig.frame_statuses()) == len(frames), 10), \
         rig.node.log()
-    scorer = RiskScorer(ckpt, precision=precision)
+    scorer = RiskScorer(ckpt, precision=precision, backend=backend)
     expected = [scorer.score(p[0], m) for p, m in frames]
     assert [m.data for _, m in rig.risk] == pytest.approx([r for r, _ in expected], abs=1e-6)
+    assert f'{backend} {precision}' in rig.node.log()
     statuses = rig.frame_statuses()
     assert len(statuses) == len(frames)
     for i, (msg, (_, members)) in enumerate(zip(statuses, expected)):

@@ -41,7 +41,7 @@ def test_fp32_scores_are_the_checkpoints_model(ckpt):
 def test_bf16_casts_the_weights_once_and_stays_close_to_fp32():
     fp32 = RiskScorer(DEFAULT_CHECKPOINT, precision='fp32')
     bf16 = RiskScorer(DEFAULT_CHECKPOINT, precision='bf16')
-    assert {p.dtype for p in bf16.model.parameters()} == {torch.bfloat16}
+    assert {p.dtype for p in bf16.graph.graph.model.parameters()} == {torch.bfloat16}
     risk_diffs, member_diffs = [], []
     for plan, motion in frames(fp32.d, fp32.n_modes):
         (a, a_members), (b, b_members) = fp32.score(plan, motion), bf16.score(plan, motion)
