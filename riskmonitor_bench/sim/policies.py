@@ -152,8 +152,8 @@ class TokenRisk:
         from riskmonitor_ros.frame_scorer import RiskScorer  # loads torch models: only when used
 
         self.scorer = RiskScorer(checkpoint_path)
-        if kind is not None and self.scorer.model.cfg.model != kind:
-            raise ValueError(f'{checkpoint_path} holds a {self.scorer.model.cfg.model!r} model, '
+        if kind is not None and self.scorer.cfg.model != kind:
+            raise ValueError(f'{checkpoint_path} holds a {self.scorer.cfg.model!r} model, '
                              f'not {kind!r}')
         self.horizon = None  # index into the checkpoint's horizons; None: the whole plan
         if horizon_s is not None:

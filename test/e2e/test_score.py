@@ -258,7 +258,7 @@ def test_score_gives_each_frame_its_shift_score(tmp_path):
     scorer = RiskScorer(DEFAULT_CHECKPOINT)
     expected = [scorer.shift_score(f.tensors[bag.PLAN_TOKEN_TOPIC][0],
                                    f.tensors[bag.MOTION_TOKENS_TOPIC].reshape(
-                                       -1, scorer.model.cfg.n_modes, scorer.model.cfg.d))
+                                       -1, scorer.n_modes, scorer.d))
                 for f in bag.iter_frames(path)]
     threshold = scorer.record.shift.threshold
     for workers in ('1', '2'):
