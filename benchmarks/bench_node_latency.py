@@ -6,17 +6,20 @@ the next frame when the brake of the previous one arrived. In one run, for N_a =
 and 300 (VAD-like), d = 256, N_m = 6, a 4-member ensemble on the CPU:
 
 - echo:  pairs the two token messages and publishes a brake at once (the transport floor);
-- naive: riskmonitor_node whose scorer runs the members one by one, in a Python loop;
 - unfolded: riskmonitor_node running the trained module as it is, without the folding of the
   agents' affine maps into the query (inference.py);
-- node:  riskmonitor_node as shipped (all members in one batched pass, folded).
+- node:  riskmonitor_node as shipped (all members in one batched pass, folded), under the
+  backend asked for (its backend parameter: torch, or onnxruntime on the checkpoint's export).
 
 The scoring nodes run at each precision asked for (the node's precision parameter; bf16 casts
-the weights once at start-up).
+the weights once at start-up). --model-p99 MS_50 MS_300 (the model's own p99 at those agent
+counts, measured by bench_floor.py in the same run) adds the check
+node p99 <= echo p99 + model p99 + 1 ms.
 
     python benchmarks/bench_node_latency.py                  # 2,000 frames per case
     python benchmarks/bench_node_latency.py --soak-s 600     # plus 100 Hz for 10 min, N_a 50
     python benchmarks/bench_node_latency.py --kinds echo node --precision bf16 --threads 1
+    python benchmarks/bench_node_latency.py --kinds echo node --backend onnxruntime
 """
 import argparse
 import os
@@ -35,7 +38,7 @@ import torch
 
 from riskmonitor_ros import tokens
 from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint
-from riskmonitor_ros.model import build_model, ModelConfig, predict_risk
+from riskmonitor_ros.model import build_model, ModelConfig
 from riskmonitor_ros.node import RiskMonitorNode, spin
 from riskmonitor_ros.node_process import NodeProcess, ros_env
 from riskmonitor_ros.ros_context import pick_domain
@@ -62,33 +65,6 @@ class EchoNode(Node):
             self.pub.publish(Bool(data=False))
 
 
-class NaiveScorer:
-    """The same ensemble run one member at a time."""
-
-    def __init__(self, scorer):
-        self.d, self.n_modes = scorer.d, scorer.n_modes
-        cfg = scorer.model.cfg
-        one = ModelConfig(**{**cfg.to_dict(), 'n_members': 1})
-        state = load_checkpoint(scorer.path)[0].state_dict()  # as trained, not folded
-        self.members = []
-        for i in range(cfg.n_members):
-            member = build_model(one).eval()
-            member.load_state_dict({k: v[i:i + 1] for k, v in state.items()})
-            member.to(scorer._dtype)
-            self.members.append(member)
-        self.record, self.path, self.n_members = scorer.record, scorer.path, cfg.n_members
-        self.precision, self._dtype = scorer.precision, scorer._dtype
-
-    def score(self, plan_token, motion_tokens):
-        with torch.inference_mode():
-            plan = torch.as_tensor(plan_token).view(1, self.d).to(self._dtype)
-            motion = torch.as_tensor(motion_tokens).unsqueeze(0).to(self._dtype)
-            mask = torch.ones(motion.shape[:2], dtype=torch.bool)
-            risks = np.array([float(predict_risk(m, plan, motion, mask)[0][0])
-                              for m in self.members])
-        return float(risks.mean()), risks
-
-
 def run_role(role, ros_args):
     """Run one of the benchmark's own nodes (a child process)."""
     rclpy.init(args=ros_args)
@@ -96,18 +72,17 @@ def run_role(role, ros_args):
         node = EchoNode()
     else:
         node = RiskMonitorNode()
-        if role == 'naive':
-            node.scorer = NaiveScorer(node.scorer)
-        else:  # unfolded: the trained module as it is, all members in one pass
-            node.scorer.model = load_checkpoint(node.scorer.path)[0].eval().to(
-                node.scorer._dtype)
+        # unfolded: the trained module as it is, all members in one pass, in the graph's place
+        graph = node.scorer.graph.graph
+        graph.model = load_checkpoint(node.scorer.path)[0].eval().to(graph.dtype)
+        graph.model.calibration = None  # the graph applies it
     spin(node)
 
 
-def start(kind, checkpoint, domain_id, threads, precision):
+def start(kind, checkpoint, domain_id, threads, precision, backend='torch'):
     """Start the node of `kind` in a child process (riskmonitor_node, or a role of this script)."""
     params = {'checkpoint': str(checkpoint), 'timeout_s': 30.0, 'threads': int(threads),
-              'precision': precision}
+              'precision': precision, 'backend': backend}
     command = None if kind == 'node' else [sys.executable, __file__, '--role', kind]
     return NodeProcess(domain_id, params=None if kind == 'echo' else params, remaps=REMAPS,
                        command=command)
@@ -201,18 +176,24 @@ def soak(planner, node_pid, seconds, rate_hz=100, n_agents=50):
 def main():
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--role', choices=['echo', 'naive', 'unfolded'], help=argparse.SUPPRESS)
+    parser.add_argument('--role', choices=['echo', 'unfolded'], help=argparse.SUPPRESS)
     parser.add_argument('--frames', type=int, default=2000)
     parser.add_argument('--agents', type=int, nargs='+', default=[50, 300])
-    parser.add_argument('--kinds', nargs='+', default=['echo', 'naive', 'unfolded', 'node'],
-                        choices=('echo', 'naive', 'unfolded', 'node'))
+    parser.add_argument('--kinds', nargs='+', default=['echo', 'unfolded', 'node'],
+                        choices=('echo', 'unfolded', 'node'))
+    parser.add_argument('--backend', choices=('torch', 'onnxruntime'), default='torch',
+                        help="the node's backend parameter (onnxruntime: the checkpoint's "
+                             'export, made first)')
+    parser.add_argument('--model-p99', type=float, nargs='+', default=None,
+                        metavar='MS', help="the model's p99 at each of --agents (ms), for the "
+                                           'check node p99 <= echo p99 + model p99 + 1 ms')
     parser.add_argument('--soak-s', type=float, default=0.0,
                         help='also publish at 100 Hz (N_a 50) to the node for this long')
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS domain (default: $ROS_DOMAIN_ID, else a random tool domain)')
     parser.add_argument('--precision', nargs='+', default=['fp32', 'bf16'],
-                        choices=('fp32', 'bf16', 'auto'),
-                        help='precisions of the naive and node cases, side by side')
+                        choices=('fp32', 'bf16', 'int8', 'auto'),
+                        help='precisions of the node cases, side by side')
     parser.add_argument('--threads', type=int, default=0,
                         help="the node's torch threads (its threads parameter; 0 = default)")
     args, ros_args = parser.parse_known_args()
@@ -224,16 +205,21 @@ def main():
         ckpt = Path(tmp) / 'bench.safetensors'
         torch.manual_seed(0)
         save_checkpoint(ckpt, build_model(ModelConfig(n_members=4)), 0.5)
+        if args.backend == 'onnxruntime':
+            from riskmonitor_ros import onnx_model
+            onnx_model.export(ckpt, Path(tmp) / 'bench.onnx')
+            ckpt = Path(tmp) / 'bench.onnx'
         context = rclpy.Context()
         rclpy.init(context=context, domain_id=args.domain_id)
         print(f'{os.cpu_count()} cores, torch {torch.__version__}, {args.frames} frames per '
               'case, publish -> brake arrival, ms')
-        print(f'{"node":>11} {"N_a":>4} {"p50":>7} {"p90":>7} {"p99":>7} {"max":>7}')
+        print(f'{"node":>22} {"N_a":>4} {"p50":>7} {"p90":>7} {"p99":>7} {"max":>7}')
         cases = [(kind, precision) for kind in args.kinds
                  for precision in (['-'] if kind == 'echo' else args.precision)]
+        p99 = {}
         for kind, precision in cases:
-            proc = start(kind, ckpt, args.domain_id, args.threads, precision)
-            name = kind if kind == 'echo' else f'{kind} {precision}'
+            proc = start(kind, ckpt, args.domain_id, args.threads, precision, args.backend)
+            name = kind if kind == 'echo' else f'{kind} {args.backend} {precision}'
 
             planner = Planner(context)
             try:
@@ -241,9 +227,9 @@ def main():
                     raise RuntimeError(f'{name} did not come up: {proc.log_tail()}')
                 for n_agents in args.agents:
                     lat = planner.ping_pong(args.frames, n_agents, np.random.default_rng(0))
-                    p50, p90, p99 = np.percentile(lat, [50, 90, 99])
-                    print(f'{name:>11} {n_agents:4d} {p50:7.2f} {p90:7.2f} {p99:7.2f} '
-                          f'{lat.max():7.2f}', flush=True)
+                    p50, p90, p99[kind, precision, n_agents] = np.percentile(lat, [50, 90, 99])
+                    print(f'{name:>22} {n_agents:4d} {p50:7.2f} {p90:7.2f} '
+                          f'{p99[kind, precision, n_agents]:7.2f} {lat.max():7.2f}', flush=True)
                 if kind == 'node' and args.soak_s > 0:
                     sent, scored, rss0, rss1 = soak(planner, proc.pid, args.soak_s)
                     print(f'soak: {args.soak_s:.0f} s at 100 Hz, N_a 50: sent {sent}, scored '
@@ -253,6 +239,14 @@ def main():
                 planner.node.destroy_node()
                 proc.stop(timeout_s=20)
         rclpy.try_shutdown(context=context)
+    if args.model_p99 and 'echo' in args.kinds and 'node' in args.kinds:
+        for precision in args.precision:
+            for n_agents, model in zip(args.agents, args.model_p99):
+                node, echo = p99['node', precision, n_agents], p99['echo', '-', n_agents]
+                print(f'node {args.backend} {precision} N_a {n_agents}: p99 {node:.2f} ms, '
+                      f'echo p99 + model p99 + 1 = {echo:.2f} + {model:.2f} + 1 = '
+                      f'{echo + model + 1:.2f} ms: '
+                      f'{"met" if node <= echo + model + 1 else "NOT met"}')
 
 
 if __name__ == '__main__':
