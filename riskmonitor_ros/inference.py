@@ -82,13 +82,19 @@ class FoldedCrossAttention(nn.Module):
             b_k, b_v = layer.kv_proj.bias.double().split(d, dim=2)  # (E, 1, d)
             w_o, b_o = fuser_out.weight.double(), fuser_out.bias.double()  # (E, H, d), (E, 1, d)
             null = null_agent.double().view(e, 1, d)
-            # (E, h, d_h, H): head h's key map, transposed for q_h @ it
-            self.register_buffer('key_map', _heads(w_o @ w_k, h).transpose(2, 3).contiguous())
-            self.register_buffer('value_map', _heads(w_o @ w_v, h))  # (E, h, H, d_h)
-            self.register_buffer('key_shift', _heads(b_o @ w_k + b_k, h))  # (E, h, 1, d_h)
-            self.register_buffer('null_key', _heads(null @ w_k + b_k, h))
-            self.register_buffer('value_shift', _heads(b_o @ w_v + b_v, h))
-            self.register_buffer('null_value', _heads(null @ w_v + b_v, h))
+            # (E, h, d_h, H + 2): head h's key map, transposed for q_h @ it, with two more
+            # columns, the agents' common key shift and the null agent's key: one product
+            # gives every score's parts.
+            key_map = _heads(w_o @ w_k, h).transpose(2, 3)  # (E, h, d_h, H)
+            key_shift = _heads(b_o @ w_k + b_k, h).transpose(2, 3)  # (E, h, d_h, 1)
+            null_key = _heads(null @ w_k + b_k, h).transpose(2, 3)
+            self.register_buffer('key_map', torch.cat([key_map, key_shift, null_key],
+                                                      dim=3).contiguous())
+            # (E, h, H + 2, d_h): the value map, with the agents' common value shift and the
+            # null agent's value as two more rows, weighted by (1 - alpha_0) and alpha_0.
+            self.register_buffer('value_map', torch.cat([
+                _heads(w_o @ w_v, h), _heads(b_o @ w_v + b_v, h), _heads(null @ w_v + b_v, h)],
+                dim=2).contiguous())
         self.float()
 
     def forward(self, query, hidden, mask):
@@ -97,21 +103,20 @@ class FoldedCrossAttention(nn.Module):
         d = query.shape[-1]
         h, dh = self.n_heads, d // self.n_heads
         q = _heads(self.q_proj(query), h) / math.sqrt(dh)  # (E, h, B, d_h)
-        q_hidden = torch.matmul(q, self.key_map).transpose(1, 2)  # (E, B, h, H)
-        agent_shift = (q * self.key_shift).sum(-1).transpose(1, 2)  # (E, B, h)
-        null_score = (q * self.null_key).sum(-1).transpose(1, 2)
+        q_all = torch.matmul(q, self.key_map).transpose(1, 2)  # (E, B, h, H + 2)
+        q_hidden, agent_shift, null_score = q_all.split([n_hidden, 1, 1], dim=-1)
         # bmm on 3-d views reads hidden in place; a 4-d matmul would copy its transpose.
         flat = hidden.view(e * b, a, n_hidden)
         scores = torch.bmm(q_hidden.reshape(e * b, h, n_hidden), flat.transpose(1, 2))
-        scores = scores.view(e, b, h, a) + agent_shift.unsqueeze(-1)
+        scores = scores.view(e, b, h, a) + agent_shift
         scores = scores.masked_fill(~mask.unsqueeze(2), float('-inf'))
-        alpha = torch.cat([null_score.unsqueeze(-1), scores], dim=-1).float().softmax(-1)
+        alpha = torch.cat([null_score, scores], dim=-1).float().softmax(-1)
         alpha = alpha.to(hidden.dtype)  # (E, B, h, 1 + A), the null agent first
         pooled = torch.bmm(alpha[..., 1:].reshape(e * b, h, a), flat)  # (E*B, h, H)
-        pooled = pooled.view(e, b, h, n_hidden).transpose(1, 2)  # (E, h, B, H)
-        alpha_null = alpha[..., 0].transpose(1, 2).unsqueeze(-1)  # (E, h, B, 1)
-        z = (torch.matmul(pooled, self.value_map) + (1 - alpha_null) * self.value_shift
-             + alpha_null * self.null_value)  # (E, h, B, d_h)
+        alpha_null = alpha[..., :1].reshape(e * b, h, 1)
+        pooled = torch.cat([pooled, 1 - alpha_null, alpha_null], dim=-1)  # (E*B, h, H + 2)
+        pooled = pooled.view(e, b, h, n_hidden + 2).transpose(1, 2)  # (E, h, B, H + 2)
+        z = torch.matmul(pooled, self.value_map)  # (E, h, B, d_h)
         z = self.out_proj(z.transpose(1, 2).reshape(e, b, d))
         x = self.norm1(query + z)
         return self.norm2(x + self.ffn_out(F.relu(self.ffn_in(x))))
@@ -124,6 +129,15 @@ class FoldedRiskMonitor(nn.Module):
         super().__init__()
         self.cfg = model.cfg
         self.fuser_in = model.fuser_in
+        # Inference gives every member the same motion tokens: then the members' first fuser
+        # layers are one GEMM, x (B N_a, N_m d) @ (N_m d, E H), the machine's widest (and the
+        # benchmark's floor), instead of E narrow ones.
+        e, n_in, n_hidden = model.fuser_in.weight.shape
+        with torch.no_grad():
+            self.register_buffer('fuser_in_wide', model.fuser_in.weight.detach().permute(
+                1, 0, 2).reshape(n_in, e * n_hidden).contiguous())
+            self.register_buffer('fuser_in_wide_bias',
+                                 model.fuser_in.bias.detach().reshape(e * n_hidden).clone())
         if model.cfg.inputs == 'motion':
             self.query = model.query
         self.layers = nn.ModuleList(FoldedCrossAttention(layer, model.fuser_out, model.null_agent)
@@ -147,8 +161,15 @@ class FoldedRiskMonitor(nn.Module):
         elif self.cfg.inputs == 'motion':
             plan_token = self.query.expand(*plan_token.shape).to(plan_token.dtype)
         e, b, a, n_m, d = motion_tokens.shape
-        hidden = F.relu(self.fuser_in(motion_tokens.reshape(e, b * a, n_m * d)), inplace=True)
-        hidden = hidden.view(e, b, a, self.cfg.hidden_dim)
+        n_hidden = self.cfg.hidden_dim
+        if motion_tokens.stride(0) == 0:  # shared by the members (model.broadcast_members)
+            wide = torch.addmm(self.fuser_in_wide_bias, motion_tokens[0].reshape(b * a, n_m * d),
+                               self.fuser_in_wide)  # (B A, E H)
+            hidden = F.relu(wide, inplace=True).view(b * a, e, n_hidden).transpose(0, 1)
+            hidden = hidden.contiguous().view(e, b, a, n_hidden)
+        else:
+            hidden = F.relu(self.fuser_in(motion_tokens.reshape(e, b * a, n_m * d)),
+                            inplace=True).view(e, b, a, n_hidden)
         x = plan_token
         for layer in self.layers:
             x = layer(x, hidden, agent_mask)
