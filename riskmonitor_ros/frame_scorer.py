@@ -176,7 +176,7 @@ class RiskScorer:
         return text
 
     def run(self, plan_tokens, motion_tokens, agent_mask):
-        """Return the graph's four outputs (numpy) of a batch: (B, d), (B, N_a, N_m, d), (B, N_a)."""
+        """Return the graph's four outputs (numpy) of (B, d), (B, N_a, N_m, d), (B, N_a)."""
         return self.graph(plan_tokens, motion_tokens, agent_mask)
 
     def _frame(self, plan_token, motion_tokens):
