@@ -3,7 +3,9 @@
 No ROS. A bag is read and padded batch by batch on a worker thread while the ensemble scores the
 previous batch, so memory stays bounded however long the bag. The brake policy is the
 node's own (brake.brake_series) with the frame stamps as its clock, which restarts itself at
-every sequence (a stamp gap over the settings' sequence_gap_s).
+every sequence (a stamp gap over the settings' sequence_gap_s). With a checkpoint's fused
+monitor (fused_scoring), a frame with the planner's geometry is scored and braked on as the node
+does: the fused risk at the fusion's threshold.
 """
 from concurrent.futures import ThreadPoolExecutor
 import csv
@@ -17,7 +19,7 @@ import warnings
 import numpy as np
 import torch
 
-from riskmonitor_ros import bag, brake, dataset, inference, metrics
+from riskmonitor_ros import bag, brake, dataset, fused_scoring, inference, metrics
 from riskmonitor_ros.inference import inference_model
 from riskmonitor_ros.model import predict_all, predict_risk
 
@@ -39,12 +41,16 @@ class BagScores:
     sequence: np.ndarray  # (F,) int64, from 0 in each bag
     n_agents: np.ndarray  # (F,) int64
     collision_loss: np.ndarray  # (F,) float32; NaN throughout when the bag has no labels
-    risk: np.ndarray  # (F,) float32, the ensemble's P(collision)
+    risk: np.ndarray  # (F,) float32, the ensemble's P(collision), or the fused one (token_risk)
     member_risk: np.ndarray  # (E, F) float32
     brake: np.ndarray  # (F,) bool
     report: bag.ReadReport
     shift_score: np.ndarray = None  # (F,) float32, NaN for a checkpoint without shift statistics
     horizon_risk: np.ndarray = None  # (H, F) float32: P(collision within each horizon)
+    # With a fused monitor: the tokens' own risk (F,) float32, and which frames were fused with
+    # the planner's geometry (F,) bool (inputs tokens+geometry; the others: tokens). Else None.
+    token_risk: np.ndarray = None
+    fused: np.ndarray = None
 
     @property
     def labelled(self):
@@ -193,9 +199,13 @@ def _prefetch(iterator):
         sys.setswitchinterval(default)
 
 
-def brake_decisions(risk, stamp_ns, settings):
-    """Return the brake command per frame: the node's policy on the frame stamps."""
-    return np.array(brake.brake_series(risk, np.asarray(stamp_ns) * 1e-9, settings), dtype=bool)
+def brake_decisions(risk, stamp_ns, settings, thresholds=None):
+    """Return the brake command per frame: the node's policy on the frame stamps.
+
+    thresholds: each frame's (F,), where fused and token-only frames brake at their own.
+    """
+    return np.array(brake.brake_series(risk, np.asarray(stamp_ns) * 1e-9, settings, thresholds),
+                    dtype=bool)
 
 
 def _predict(model, batch, device):
@@ -278,26 +288,37 @@ def score_frames(model, path, batch_size=64, precision='fp32', device='cpu',
 
 
 def score_bag(model, path, settings, batch_size=64, precision='fp32', device='cpu',
-              allow_truncated=False, progress=None):
+              allow_truncated=False, progress=None, geometry=None):
     """Score every frame of a bag and run the brake policy over it; return BagScores.
 
-    precision: see score_batches.
+    precision: see score_batches. geometry: fused_scoring.GeometryInputs to fuse the frames
+    with the bag's geometry topics as the node does (None: the tokens alone).
     """
     frames, report = score_frames(model, path, batch_size, precision, device, allow_truncated,
                                   progress)
-    return with_brakes(path, frames, report, settings)
+    return with_brakes(path, frames, report, settings, geometry, allow_truncated)
 
 
-def with_brakes(path, frames, report, settings):
-    """Return the BagScores of a bag's FrameScores in order: sequences and brake decisions."""
+def with_brakes(path, frames, report, settings, geometry=None, allow_truncated=False):
+    """Return the BagScores of a bag's FrameScores in order: sequences and brake decisions.
+
+    geometry: see score_bag.
+    """
     if not frames.risk.size:
         raise bag.BagError(f'{path}: no complete token frames (plan token and motion tokens '
                            'with one stamp)')
     sequence = dataset.sequence_ids(frames.stamp_ns, settings.sequence_gap_s)
+    risk, fused, thresholds = frames.risk, None, None
+    if geometry is not None:
+        risk, fused = fused_scoring.fuse(path, frames.stamp_ns, frames.n_agents, frames.risk,
+                                         geometry, allow_truncated)
+        thresholds = fused_scoring.thresholds(fused, geometry, settings.threshold)
+    # The policy runs on the risks as computed (the fused ones in float64, as the node's).
+    braked = brake_decisions(risk, frames.stamp_ns, settings, thresholds)
     return BagScores(Path(path), frames.stamp_ns, sequence, frames.n_agents,
-                     frames.collision_loss, frames.risk, frames.member_risk,
-                     brake_decisions(frames.risk, frames.stamp_ns, settings), report,
-                     frames.shift_score, frames.horizon_risk)
+                     frames.collision_loss, np.asarray(risk, np.float32), frames.member_risk,
+                     braked, report, frames.shift_score, frames.horizon_risk,
+                     None if geometry is None else frames.risk, fused)
 
 
 def _stats(risk, braked, onsets, sequences):
@@ -320,12 +341,17 @@ def _label_stats(risk, braked, labels):
 
 
 def summarize(results):
-    """Return per-bag and overall statistics (frames, alarms, brake events, metrics)."""
+    """Return per-bag and overall statistics (frames, alarms, brake events, metrics).
+
+    Fused results also count the frames of each `inputs` (tokens+geometry, tokens).
+    """
     per_bag = []
     for r in results:
         stats = {'bag': str(r.path), **_stats(r.risk, r.brake, r.brake_onsets(),
                                               np.unique(r.sequence).size),
                  'incomplete_frames': r.report.incomplete_frames}
+        if r.fused is not None:
+            stats['inputs'] = fused_scoring.counts(r.fused)
         if r.labelled:
             stats.update(_label_stats(r.risk, r.brake, r.labels))
         per_bag.append(stats)
@@ -333,6 +359,9 @@ def summarize(results):
                      np.concatenate([r.brake for r in results]),
                      np.concatenate([r.brake_onsets() for r in results]),
                      sum(s['sequences'] for s in per_bag))
+    if any(r.fused is not None for r in results):
+        overall['inputs'] = fused_scoring.counts(np.concatenate(
+            [r.fused for r in results if r.fused is not None]))
     labelled = [r for r in results if r.labelled]
     if labelled:
         overall.update(_label_stats(np.concatenate([r.risk for r in labelled]),
@@ -344,14 +373,18 @@ def summarize(results):
 def write_csv(results, path, shift_threshold=None, horizons_s=()):
     """Write one row per frame: bag, stamp_ns, sequence, n_agents, label, risks, brake, shift.
 
-    shift_score is empty for a checkpoint without shift statistics; `shifted` says whether it
-    is over shift_threshold (the checkpoint's warning level; empty without one). horizons_s:
-    the time-to-collision horizons, one risk_within_<h>s column each.
+    Fused results (BagScores.fused) add token_risk and inputs (tokens+geometry or tokens)
+    after risk, as the node's ~/status. shift_score is empty for a checkpoint without shift
+    statistics; `shifted` says whether it is over shift_threshold (the checkpoint's warning
+    level; empty without one). horizons_s: the time-to-collision horizons, one
+    risk_within_<h>s column each.
     """
     n_members = results[0].member_risk.shape[0]
+    fused = any(r.fused is not None for r in results)
     with open(path, 'w', newline='') as f:
         writer = csv.writer(f)
         writer.writerow(['bag', 'stamp_ns', 'sequence', 'n_agents', 'label', 'risk']
+                        + (['token_risk', 'inputs'] if fused else [])
                         + [f'member_{i}_risk' for i in range(n_members)]
                         + ['brake', 'shift_score', 'shifted']
                         + [f'risk_within_{h:g}s' for h in horizons_s])
@@ -360,6 +393,11 @@ def write_csv(results, path, shift_threshold=None, horizons_s=()):
             columns = [itertools.repeat(str(r.path)), r.stamp_ns.tolist(), r.sequence.tolist(),
                        r.n_agents.tolist(), labels.tolist(),
                        [f'{x:.6f}' for x in r.risk.tolist()]]
+            if fused:
+                token_risk = r.risk if r.token_risk is None else r.token_risk
+                columns.append([f'{x:.6f}' for x in token_risk.tolist()])
+                columns.append(np.where(r.fused, fused_scoring.FUSED, fused_scoring.TOKENS)
+                               .tolist() if r.fused is not None else [''] * r.risk.size)
             columns += [[f'{x:.6f}' for x in m.tolist()] for m in r.member_risk]
             columns.append(r.brake.astype(int).tolist())
             shift = (np.full(r.risk.size, np.nan) if r.shift_score is None

@@ -89,7 +89,14 @@ class BrakePolicy:
         return self.braking
 
 
-def brake_series(risks, times_s, settings):
-    """Return the brake command for each frame of a risk series (offline scoring)."""
+def brake_series(risks, times_s, settings, thresholds=None):
+    """Return the brake command for each frame of a risk series (offline scoring).
+
+    thresholds: each frame's (BrakePolicy.update), for a series whose risks come from two
+    models (fused and token-only frames); default the settings' threshold throughout.
+    """
     policy = BrakePolicy(settings)
-    return [policy.update(float(r), float(t)) for r, t in zip(risks, times_s)]
+    if thresholds is None:
+        return [policy.update(float(r), float(t)) for r, t in zip(risks, times_s)]
+    return [policy.update(float(r), float(t), float(h))
+            for r, t, h in zip(risks, times_s, thresholds)]

@@ -4,7 +4,9 @@ The whole chain a user runs: `riskmonitor_node` in its own process with the bund
 the sample bags played onto the planner topics (`replay.Player`, the bytes as recorded), the
 node's per-frame ~/status collected here, then detection quality against the bags' labels, the
 node's latency, and the plots of `riskmonitor score`. `run_demo` returns the report; the
-`riskmonitor demo` verb prints it.
+`riskmonitor demo` verb prints it. With a checkpoint's fused monitor, the bags' geometry topics
+are played onto the node's too, and the node's fused risks and `inputs` are compared with
+offline scoring's (fused_scoring).
 """
 import json
 from pathlib import Path
@@ -14,7 +16,8 @@ import time
 import numpy as np
 from tqdm import tqdm
 
-from riskmonitor_ros import bag, bag_scoring, dataset, metrics, resources, score_report
+from riskmonitor_ros import (bag, bag_scoring, dataset, fused_scoring, metrics, resources,
+                             score_report)
 from riskmonitor_ros.brake import with_threshold
 from riskmonitor_ros.checkpoint import load_checkpoint
 from riskmonitor_ros.inference import resolve_precision
@@ -32,6 +35,10 @@ STATUS_QUEUE_DEPTH = 1000
 # and the calibration map's steepest segment can multiply that a few times.
 RISK_TOLERANCE = {'fp32': 1e-6, 'bf16': 2e-3}
 STATUS_TOPIC, DIAGNOSTICS_TOPIC = '/riskmonitor/status', '/diagnostics'
+# The node's geometry_wait_s in the demo: a frame's geometry comes right after its tokens, but a
+# busy machine may delay it past the node's default 0.1 s, and the frame would then be scored
+# by the tokens alone, unlike offline. A wait costs nothing while the geometry comes.
+GEOMETRY_WAIT_S = 2.0
 
 
 class _Collector:
@@ -41,12 +48,14 @@ class _Collector:
         self.frames = {}  # (bag index, stamp_ns) -> {key: value}
         self.current = 0  # the bag being played
         self.node_counters = {}  # the node's last /diagnostics values
+        self.diagnostics = 0  # the node's /diagnostics messages so far
         self.lock = threading.Lock()
 
     def on_diagnostics(self, msg):
         status = msg.status[0]
         if status.name.endswith(': monitor'):
             self.node_counters = {kv.key: kv.value for kv in status.values}
+            self.diagnostics += 1
 
     def on_status(self, msg):
         status = msg.status[0]
@@ -62,6 +71,13 @@ class _Collector:
         deadline = time.monotonic() + timeout_s
         while (time.monotonic() < deadline
                and int(self.node_counters.get('frames', 0)) < frames):
+            time.sleep(0.05)
+
+    def wait_for_diagnostics(self, count, timeout_s):
+        """Wait until `count` more of the node's /diagnostics have arrived (timeout_s)."""
+        target = self.diagnostics + count
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and self.diagnostics < target:
             time.sleep(0.05)
 
     def wait_for(self, bag_index, count, timeout_s):
@@ -87,6 +103,7 @@ def _node_results(paths, collected, reference, horizons_s=()):
         keep = np.array([r is not None for r in rows])
         rows = [r for r in rows if r is not None]
         n_members = sum(k.startswith('member_') for k in rows[0]) if rows else 0
+        fused = ref.fused is not None  # the node's status says what scored each frame
         results.append(bag_scoring.BagScores(
             path, ref.stamp_ns[keep], ref.sequence[keep], ref.n_agents[keep],
             ref.collision_loss[keep],
@@ -95,7 +112,11 @@ def _node_results(paths, collected, reference, horizons_s=()):
                      np.float32).reshape(n_members, len(rows)),
             np.array([r['brake'] == 'true' for r in rows]), ref.report,
             horizon_risk=np.array([[float(r[f'risk_within_{h:g}s']) for r in rows]
-                                   for h in horizons_s], np.float32).reshape(-1, len(rows))))
+                                   for h in horizons_s], np.float32).reshape(-1, len(rows)),
+            token_risk=np.array([float(r['token_risk']) for r in rows], np.float32)
+            if fused else None,
+            fused=np.array([r['inputs'] == fused_scoring.FUSED for r in rows], bool)
+            if fused else None))
         warnings += sum(r.get('warning') == 'true' for r in rows)
     return results, missing, warnings
 
@@ -134,8 +155,11 @@ def horizon_summary(results, reference, paths, model):
     return out
 
 
-def _play(paths, reference, node_proc, rate, progress):
-    """Play the bags onto the node's topics one by one; return the collector."""
+def _play(paths, reference, node_proc, rate, progress, geometry_topics=()):
+    """Play the bags onto the node's topics one by one; return the collector.
+
+    geometry_topics: the bags' geometry topics the node subscribes to (a fused monitor).
+    """
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
@@ -148,20 +172,22 @@ def _play(paths, reference, node_proc, rate, progress):
     node.create_subscription(DiagnosticArray, STATUS_TOPIC, collector.on_status,
                              STATUS_QUEUE_DEPTH)
     node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, collector.on_diagnostics, 10)
+    inputs = (bag.PLAN_TOKEN_TOPIC, bag.MOTION_TOKENS_TOPIC, *geometry_topics)
     player = Player(node, PlaySettings(rate=rate, qos_overrides={
-        t: {'depth': QUEUE_DEPTH} for t in (bag.PLAN_TOKEN_TOPIC, bag.MOTION_TOKENS_TOPIC)}))
+        t: {'depth': QUEUE_DEPTH} for t in inputs}))
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
     try:
         infos = [bag.read_info(p) for p in paths]
-        player.advertise(infos, 0.5, wait_for=(bag.PLAN_TOKEN_TOPIC, bag.MOTION_TOKENS_TOPIC),
-                         timeout_s=60)
+        player.advertise(infos, 0.5, wait_for=inputs, timeout_s=60)
         _check_alive(node_proc)
         deadline = time.monotonic() + 30
         while node.count_publishers(STATUS_TOPIC) == 0 and time.monotonic() < deadline:
             time.sleep(0.05)
+        if geometry_topics:  # the node looks for geometry publishers at each 1 Hz diagnostics
+            collector.wait_for_diagnostics(2, timeout_s=30)
         total = sum(sum(i.message_counts.values()) for i in infos)
         with tqdm(total=total, unit='msg', desc='replay', disable=not progress) as bar:
             # One bag at a time: bags may reuse stamps, and a frame is known by its stamp.
@@ -206,21 +232,29 @@ def run_demo(out, bags=None, checkpoint=None, rate=32.0, domain_id=None, progres
         f'({record.config.model} x{record.config.n_members}), ROS domain {domain}')
     # The reference pass gives stamps, labels and sequences of every frame, and the offline
     # risks at the node's precision (its default, auto), to compare the node's with.
+    # A fused monitor fuses what has geometry, node and offline alike (geometry_inputs auto).
     settings = with_threshold(record.threshold)
     precision = resolve_precision('auto', 'cpu')
-    reference = [bag_scoring.score_bag(model, p, settings, precision=precision) for p in paths]
+    geometry = (None if record.fusion is None else
+                fused_scoring.GeometryInputs(record.fusion, record.config.n_modes))
+    reference = [bag_scoring.score_bag(model, p, settings, precision=precision,
+                                       geometry=geometry) for p in paths]
     expected = sum(r.stamp_ns.size for r in reference)
     report = {'frames_played': expected, 'domain_id': domain, 'precision': precision,
               'risk_tolerance': RISK_TOLERANCE[precision], 'node_log': str(out / 'node.log'),
               'failure': None}
-    node_proc = NodeProcess(domain, params={'checkpoint': str(checkpoint),
-                                            'qos_depth': QUEUE_DEPTH},
-                            remaps={'plan_token': bag.PLAN_TOKEN_TOPIC,
-                                    'motion_tokens': bag.MOTION_TOKENS_TOPIC},
-                            log_path=out / 'node.log')
+    params = {'checkpoint': str(checkpoint), 'qos_depth': QUEUE_DEPTH}
+    remaps = {'plan_token': bag.PLAN_TOKEN_TOPIC, 'motion_tokens': bag.MOTION_TOKENS_TOPIC}
+    played = set().union(*(bag.read_info(p).topics for p in paths))
+    geometry_topics = ()
+    if geometry is not None:
+        params['geometry_wait_s'] = GEOMETRY_WAIT_S
+        remaps.update(fused_scoring.TOPICS)  # the node's geometry topics, kind -> bag topic
+        geometry_topics = tuple(t for t in fused_scoring.TOPICS.values() if t in played)
+    node_proc = NodeProcess(domain, params=params, remaps=remaps, log_path=out / 'node.log')
     try:
         with ros_session(domain):
-            collector = _play(paths, reference, node_proc, rate, progress)
+            collector = _play(paths, reference, node_proc, rate, progress, geometry_topics)
     except (RuntimeError, bag.BagError) as exc:
         report['failure'] = str(exc)
         return report
@@ -238,8 +272,17 @@ def run_demo(out, bags=None, checkpoint=None, rate=32.0, domain_id=None, progres
     agree = max([agree] + [h['max_abs_diff_node_vs_offline'] for h in horizons])
     brake_mismatch = sum(int(np.sum(r.brake != ref.brake[np.isin(ref.stamp_ns, r.stamp_ns)]))
                          for r, ref in zip(results, reference))
+    inputs_mismatch = 0
+    if geometry is not None:  # the same frames fused, and the same token risks beneath
+        inputs_mismatch = sum(int(np.sum(r.fused != ref.fused[np.isin(ref.stamp_ns, r.stamp_ns)]))
+                              for r, ref in zip(results, reference))
+        agree = max([agree] + [float(np.max(np.abs(
+            r.token_risk - ref.token_risk[np.isin(ref.stamp_ns, r.stamp_ns)]), initial=0.0))
+            for r, ref in zip(results, reference)])
     names = score_report.bag_names(results)
-    plot_paths = score_report.write_plots(results, names, summary, settings, out)
+    fused_threshold = None if geometry is None else geometry.threshold
+    plot_paths = score_report.write_plots(results, names, summary, settings, out,
+                                          fused_threshold)
     bag_scoring.write_csv(results, out / 'frames.csv', horizons_s=record.config.horizon_s)
     report.update({
         'frames_scored_by_node': len(collector.frames), 'frames_missing': missing,
@@ -250,11 +293,17 @@ def run_demo(out, bags=None, checkpoint=None, rate=32.0, domain_id=None, progres
         'horizons': horizons,
         'warning_frames': int(warnings),
         'table': score_report.format_table(summary, names),
+        'inputs': None if geometry is None else {
+            **summary['all']['inputs'], 'mismatches': inputs_mismatch,
+            'fused_threshold': fused_threshold,
+            'line': score_report.format_inputs(summary, names, fused_threshold)},
         'plots': [str(p) for p in plot_paths], 'seconds': time.monotonic() - started})
-    if missing or agree > RISK_TOLERANCE[precision] or brake_mismatch:
+    if missing or agree > RISK_TOLERANCE[precision] or brake_mismatch or inputs_mismatch:
         report['failure'] = (f'{missing} frames not scored by the node, risk difference '
                              f'{agree:.1e} (tolerance {RISK_TOLERANCE[precision]:.0e}), '
-                             f'{brake_mismatch} brake decisions differ')
+                             f'{brake_mismatch} brake decisions differ'
+                             + (f', {inputs_mismatch} frames fused by one and not the other'
+                                if inputs_mismatch else ''))
     (out / 'report.json').write_text(json.dumps(report, indent=2) + '\n')
     return report
 
@@ -269,6 +318,9 @@ def format_report(report):
              f'{c.get("resets")}, rejected {c.get("rejected")}',
              f'brake events: {overall["brake_events"]} ({overall["alarms"]} frames braked), '
              f'{report.get("warning_frames", 0)} frames warned']
+    if report.get('inputs'):
+        lines.append(f'{report["inputs"]["line"]}; node vs offline: '
+                     f'{report["inputs"]["mismatches"]} frames fused by one and not the other')
     for h in report.get('horizons') or []:
         seen = ('no per-step labels' if h['positives'] is None
                 else f'{h["positives"]} of {h["frames"]} frames')

@@ -25,6 +25,8 @@ from riskmonitor_ros.tokens import TokenContractError
 WAYPOINTS, TRAJECTORIES, MODE_SCORES, BOXES = (
     'plan_waypoints', 'agent_trajectories', 'mode_scores', 'agent_boxes')
 KINDS = (WAYPOINTS, TRAJECTORIES, MODE_SCORES, BOXES)
+# Where a fused monitor takes the geometry from: the node's geometry_inputs, score's --geometry.
+GEOMETRY_INPUTS = ('auto', 'required', 'off')
 FEATURES = ('riskmonitor_logit', 'rbd_all_log1p', 'rbd_top_log1p', 'gmm_logit')
 # GMM's sigma0 candidates, m^2: a step-1 standard deviation from 0.22 m to 4.5 m.
 SIGMA0_GRID = tuple(float(s) for s in np.geomspace(0.05, 20.0, 25))

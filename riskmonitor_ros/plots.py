@@ -43,7 +43,17 @@ def sequence_time_axis(stamp_ns, sequence):
     return t, t[starts]
 
 
-def _draw_timeline(ax, result, settings, t, dt, seq_starts):
+def _thresholds(result, settings, fused_threshold):
+    """Return (threshold, label) pairs the frames of a result brake at: the tokens', fused."""
+    fused = result.fused
+    if fused is None or fused_threshold is None or not fused.any():
+        return [(settings.threshold, 'threshold')]
+    if fused.all():
+        return [(fused_threshold, 'fused threshold')]
+    return [(settings.threshold, 'token threshold'), (fused_threshold, 'fused threshold')]
+
+
+def _draw_timeline(ax, result, settings, t, dt, seq_starts, fused_threshold=None):
     """Draw risk, member range, threshold, release level, brakes and collisions on ax."""
     # NaN between sequences breaks the line, so drives are not joined across a cut.
     breaks = np.flatnonzero(np.diff(result.sequence) != 0) + 1
@@ -51,14 +61,19 @@ def _draw_timeline(ax, result, settings, t, dt, seq_starts):
     ax.fill_between(x, np.insert(result.member_risk.min(axis=0), breaks, np.nan),
                     np.insert(result.member_risk.max(axis=0), breaks, np.nan),
                     color=RISK_COLOUR, alpha=0.18, linewidth=0, label='member range')
+    fused = result.fused is not None and result.fused.any()
+    if fused:
+        ax.plot(x, np.insert(result.token_risk, breaks, np.nan), color=RISK_COLOUR,
+                linewidth=0.7, linestyle='--', label='token risk (ensemble mean)')
     ax.plot(x, np.insert(result.risk, breaks, np.nan), color=RISK_COLOUR, linewidth=1.2,
-            label='risk (ensemble mean)')
-    ax.axhline(settings.threshold, color='#444444', linestyle='--', linewidth=1,
-               label=f'threshold {settings.threshold:.3f}')
-    release = settings.threshold - settings.hysteresis
-    if settings.hysteresis > 0:
-        ax.axhline(release, color='#888888', linestyle=':', linewidth=1,
-                   label=f'release under {release:.3f}')
+            label='risk (fused with geometry)' if fused else 'risk (ensemble mean)')
+    for threshold, name in _thresholds(result, settings, fused_threshold):
+        ax.axhline(threshold, color='#444444', linestyle='--', linewidth=1,
+                   label=f'{name} {threshold:.3f}')
+        release = threshold * (1.0 - settings.hysteresis)  # brake.BrakePolicy's release level
+        if settings.hysteresis > 0:
+            ax.axhline(release, color='#888888', linestyle=':', linewidth=1,
+                       label=f'release under {release:.3f}')
     spans = [(t[s], t[e - 1] - t[s] + dt) for s, e in _runs(result.brake, result.sequence)]
     ax.broken_barh(spans, (0, 1), facecolors=BRAKE_COLOUR, alpha=0.3, linewidth=0,
                    label='brake')
@@ -73,10 +88,11 @@ def _draw_timeline(ax, result, settings, t, dt, seq_starts):
     ax.set_axisbelow(True)
 
 
-def risk_timeline(result, settings, path, title=None, subtitle=''):
+def risk_timeline(result, settings, path, title=None, subtitle='', fused_threshold=None):
     """Plot one bag's risk over time: threshold, release level, brake intervals, collisions.
 
     A long bag is folded into rows of at least ROW_S seconds each (at most MAX_ROWS rows).
+    fused_threshold: the threshold of the frames fused with geometry (result.fused).
     """
     t, seq_starts = sequence_time_axis(result.stamp_ns, result.sequence)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.1
@@ -87,7 +103,7 @@ def risk_timeline(result, settings, path, title=None, subtitle=''):
     axes = fig.subplots(rows, 1, squeeze=False)[:, 0]
     lines = seq_starts if seq_starts.size <= MAX_SEQUENCE_LINES * rows else seq_starts[:0]
     for row, ax in enumerate(axes):
-        _draw_timeline(ax, result, settings, t, dt, lines)
+        _draw_timeline(ax, result, settings, t, dt, lines, fused_threshold)
         ax.set_xlim(row * row_s, (row + 1) * row_s)
         ax.set_ylabel('P(collision)')
     gaps = ', gaps between sequences cut out' if seq_starts.size > 1 else ''

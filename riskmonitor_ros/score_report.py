@@ -1,7 +1,9 @@
 """What `riskmonitor score` and the demo show of scored bags: a table, names and PNG plots."""
+import dataclasses
+
 import numpy as np
 
-from riskmonitor_ros import plots
+from riskmonitor_ros import fused_scoring, plots
 
 METRIC_COLUMNS = ('auroc', 'ap', 'pr30', 'pr50', 'pr70', 'pr100')
 
@@ -34,6 +36,19 @@ def format_table(summary, names):
     return '\n'.join(rows)
 
 
+def format_inputs(summary, names, fused_threshold, geometry='auto'):
+    """Return the line (and one per bag, for several) of the frames each `inputs` scored."""
+    def line(stats):
+        n = stats['inputs']
+        return (f'{n[fused_scoring.FUSED]} frames {fused_scoring.FUSED}, '
+                f'{n[fused_scoring.TOKENS]} {fused_scoring.TOKENS} alone')
+    rows = [f"inputs ({geometry}): {line(summary['all'])}; fused frames brake at "
+            f'{fused_threshold:.3f}, the fusion\'s threshold']
+    if len(names) > 1:
+        rows += [f'  {name}: {line(stats)}' for name, stats in zip(names, summary['bags'])]
+    return '\n'.join(rows)
+
+
 def _subtitle(stats):
     text = (f'{stats["frames"]} frames, {stats["sequences"]} sequences, {stats["alarms"]} '
             f'frames braked in {stats["brake_events"]} brake events')
@@ -42,13 +57,20 @@ def _subtitle(stats):
     return text
 
 
-def write_plots(results, names, summary, settings, out):
-    """Write the risk timelines, PR and ROC curves and reliability diagram; return the paths."""
-    written = [plots.risk_timeline(r, settings, out / f'risk_{name}.png', name, _subtitle(s))
+def write_plots(results, names, summary, settings, out, fused_threshold=None):
+    """Write the risk timelines, PR and ROC curves and reliability diagram; return the paths.
+
+    fused_threshold: the brake threshold of frames fused with geometry (BagScores.fused).
+    """
+    written = [plots.risk_timeline(r, settings, out / f'risk_{name}.png', name, _subtitle(s),
+                                   fused_threshold)
                for r, name, s in zip(results, names, summary['bags'])]
     labelled = [(name, r.labels, r.risk) for r, name in zip(results, names) if r.labelled]
     if not labelled:
         return written
+    if fused_threshold is not None and all(r.fused is not None and r.fused.all()
+                                           for r in results if r.labelled):
+        settings = dataclasses.replace(settings, threshold=fused_threshold)  # the alarms' own
     curves = [('all', np.concatenate([c[1] for c in labelled]),
                np.concatenate([c[2] for c in labelled]))]
     if len(labelled) > 1:

@@ -4,7 +4,8 @@ One process reading a bag on a thread beside the model thread is held back by th
 reader is mostly Python) and by the model thread's own speed. Forked workers each read and score
 a part of a bag, a range of its MCAP chunks (bag_parts), on one core: the parts' frames are put
 back in the bag's order, frames cut by a part's edge are joined and scored here, and the brake
-policy runs over the whole bag, so the results equal bag_scoring.score_bag's. A bag that cannot be
+policy runs over the whole bag, so the results equal bag_scoring.score_bag's. A fused monitor's
+geometry is read and fused here too, with the brake policy (fused_scoring). A bag that cannot be
 cut (several MCAP files, a truncated file, chunks out of time order, a few chunks only) is one
 part; a cut that bag_parts.stitch cannot undo exactly makes this process score the bag whole.
 """
@@ -45,13 +46,14 @@ def _score_part(path, chunk_range, batch_size, precision, device, allow_truncate
 
 
 def score_bags(model, paths, settings, batch_size=64, precision='fp32', device='cpu',
-               allow_truncated=False, progress=None, workers=1):
+               allow_truncated=False, progress=None, workers=1, geometry=None):
     """Score bags with the brake policy; return their BagScores (bag_scoring.score_bag's) in order.
 
     workers > 1 (CPU only) forks that many processes; each bag is cut into `workers` parts.
+    geometry: fused_scoring.GeometryInputs, or None (see bag_scoring.score_bag).
     """
     paths = [Path(p) for p in paths]
-    kwargs = dict(batch_size=batch_size, precision=precision, device=device)
+    kwargs = dict(batch_size=batch_size, precision=precision, device=device, geometry=geometry)
     if workers <= 1 or torch.device(device).type != 'cpu':
         return [bag_scoring.score_bag(model, p, settings, allow_truncated=allow_truncated,
                                       progress=progress, **kwargs) for p in paths]
@@ -90,7 +92,8 @@ def _join(model, path, parts, settings, kwargs, allow_truncated, progress):
     """Return the BagScores of a bag from its parts' results, in part order."""
     if len(parts) == 1 and parts[0][2] is None:  # scored whole
         frames, report, _ = parts[0]
-        return bag_scoring.with_brakes(path, frames, report, settings)
+        return bag_scoring.with_brakes(path, frames, report, settings, kwargs['geometry'],
+                                       allow_truncated)
     require = bag_scoring.frame_topics(bag.read_info(path))
     stitched = bag_parts.stitch(
         [bag_parts.Part(frames.stamp_ns, leftovers) for frames, _, leftovers in parts], require)
@@ -116,7 +119,7 @@ def _join(model, path, parts, settings, kwargs, allow_truncated, progress):
                             frames=sum(r.frames for _, r, _ in parts) + len(joined))
     bag.count_incomplete(report, stitched.incomplete, set(require))
     return bag_scoring.with_brakes(path, bag_scoring.FrameScores.concatenate(pieces, 0), report,
-                                   settings)
+                                   settings, kwargs['geometry'], allow_truncated)
 
 
 def _show(progress, counter, shown):

@@ -9,8 +9,9 @@ import time
 import torch
 from tqdm import tqdm
 
-from riskmonitor_ros import bag, bag_scoring, checkpoint, inference, scoring_workers, thresholds
-from riskmonitor_ros.score_report import bag_names, format_table, write_plots
+from riskmonitor_ros import (bag, bag_scoring, checkpoint, fused_scoring, fusion, inference,
+                             scoring_workers, thresholds)
+from riskmonitor_ros.score_report import bag_names, format_inputs, format_table, write_plots
 from riskmonitor_ros.brake import BrakeSettings, with_threshold
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.allocator import keep_freed_memory
@@ -54,6 +55,13 @@ def add_arguments(parser):
                        default=BrakeSettings.sequence_gap_s,
                        help='a stamp gap longer than this (or a stamp going back) starts a new '
                             "sequence, where the policy restarts (the node's sequence_gap_s)")
+    parser.add_argument('--geometry', choices=fusion.GEOMETRY_INPUTS, default='auto',
+                        help="for a checkpoint with a fused monitor (train --fuse-geometry), the "
+                             "planner's geometry topics (" + ', '.join(bag.PREDICTION_TOPICS)
+                             + '): auto fuses each frame that has them and scores the others by '
+                             'the tokens alone (frames.csv: inputs), required refuses a bag with '
+                             'a frame without them, off scores by the tokens alone; the node\'s '
+                             'geometry_inputs')
     parser.add_argument('--bag-out', action='store_true',
                         help='also write DIR/<bag>_scores/, a rosbag2 MCAP bag of '
                              f'{bag_scoring.RISK_TOPIC} and {bag_scoring.BRAKE_TOPIC} at the '
@@ -83,6 +91,7 @@ def main(args):
         settings = with_threshold(mode_threshold, args.threshold, BrakeSettings(
             hysteresis=args.hysteresis, engage_frames=args.engage_frames,
             min_hold_s=args.min_hold_s, sequence_gap_s=args.sequence_gap_s))
+        geometry = _geometry_inputs(args, record, model.cfg.n_modes)
     except ValueError as err:
         print(f'riskmonitor score: error: {err}', file=sys.stderr)
         return 1
@@ -98,7 +107,7 @@ def main(args):
               leave=False) as progress:
         results = scoring_workers.score_bags(
             model, args.bags, settings, args.batch_size, precision, args.device,
-            args.allow_truncated, progress, workers)
+            args.allow_truncated, progress, workers, geometry)
     for path, result in zip(args.bags, results):
         warn_read_report(path, result.report)
     elapsed_s = time.monotonic() - started
@@ -114,14 +123,19 @@ def main(args):
                if args.threshold is None else '--threshold'},
         calibrated=record.calibration is not None,
         precision=precision, seconds=elapsed_s)
+    if geometry is not None:
+        summary['geometry'] = {'inputs': args.geometry, 'fused_threshold': geometry.threshold}
     if args.bag_out:
         custom = {'riskmonitor.checkpoint': Path(args.checkpoint).name,
                   'riskmonitor.threshold': repr(settings.threshold)}
+        if geometry is not None:
+            custom['riskmonitor.fused_threshold'] = repr(geometry.threshold)
         summary['bags_out'] = [str(bag_scoring.write_results_bag(
             r, args.out / f'{name}_scores', {**custom, 'riskmonitor.source': str(r.path)}))
             for r, name in zip(results, names)]
     summary['plots'] = [] if args.no_plots else [
-        str(p) for p in write_plots(results, names, summary, settings, args.out)]
+        str(p) for p in write_plots(results, names, summary, settings, args.out,
+                                    None if geometry is None else geometry.threshold)]
     (args.out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     frames = summary['all']['frames']
     print(f'{args.checkpoint}: {model.cfg.model} x{model.cfg.n_members}, {precision}; '
@@ -130,6 +144,25 @@ def main(args):
     print(f'brake: threshold {settings.threshold:.3f} ({summary["brake"]["threshold_from"]}), '
           f'hysteresis {settings.hysteresis}, engage after {settings.engage_frames} frame(s), '
           f'hold >= {settings.min_hold_s} s; restarted at every sequence')
+    if geometry is not None:
+        print(format_inputs(summary, names, geometry.threshold, args.geometry))
     print(f'wrote {args.out}/: frames.csv, summary.json, {len(summary["plots"])} plots'
           + (f', {len(results)} bag(s) *_scores' if args.bag_out else ''))
     return 0
+
+
+def _geometry_inputs(args, record, n_modes):
+    """Return the fused_scoring.GeometryInputs of --geometry, or None to score the tokens alone.
+
+    --geometry required cannot hold with a checkpoint without a fused monitor (ValueError) or
+    a bag without the geometry topics (bag.BagError).
+    """
+    if args.geometry == 'off' or (record.fusion is None and args.geometry == 'auto'):
+        return None
+    if record.fusion is None:
+        raise ValueError(f'{args.checkpoint}: --geometry required, but the checkpoint has no '
+                         'fused monitor (train it with riskmonitor train --fuse-geometry)')
+    if args.geometry == 'required':
+        for path in args.bags:
+            fused_scoring.check_required(path, bag.read_info(path, args.allow_truncated))
+    return fused_scoring.GeometryInputs(record.fusion, n_modes, args.geometry == 'required')

@@ -1,5 +1,8 @@
-"""End to end: `riskmonitor train` and `eval` on generated token bags, and their bad input."""
+"""End to end: `riskmonitor train` and `eval` on generated token bags, and their bad input; the
+fused monitor trained, evaluated and scored (`score`) on the sample bags."""
+import contextlib
 import csv
+import io
 import json
 import os
 import shutil
@@ -10,9 +13,11 @@ import numpy as np
 import pytest
 from sklearn.metrics import average_precision_score, roc_auc_score
 
-from riskmonitor_ros import bag, synthetic, tokens
-from riskmonitor_ros.checkpoint import read_checkpoint_info
+from riskmonitor_ros import bag, bag_scoring, dataset, recipe, synthetic, tokens
+from riskmonitor_ros.brake import BrakeSettings
+from riskmonitor_ros.checkpoint import load_checkpoint, read_checkpoint_info
 from riskmonitor_ros.cli.main import main
+from riskmonitor_ros.resources import DEFAULT_CHECKPOINT, SOURCE_BAGS
 
 D = 32  # a small planner keeps the tests fast; the code path is the d = 256 one
 
@@ -255,21 +260,41 @@ def test_eval_reports_auroc_per_time_to_collision_horizon(tmp_path, capsys):
     assert 'collision within 1 s' in capsys.readouterr().out
 
 
-def test_fused_training_and_evaluation_on_the_sample_bags(tmp_path, capsys):
+SAMPLE_TRAIN, SAMPLE_TEST = SOURCE_BAGS / 'sample_train', SOURCE_BAGS / 'sample_test'
+
+
+@pytest.fixture(scope='module')
+def fused(tmp_path_factory):
+    """Return (a checkpoint with a fused monitor, trained on the sample bags; train's output)."""
+    ckpt = tmp_path_factory.mktemp('fused') / 'fused.safetensors'
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert main(['train', str(SAMPLE_TRAIN), '--out', str(ckpt), '--epochs', '2',
+                     '--ensemble', '2', '--fuse-geometry', '--quiet']) == 0
+    return ckpt, printed.getvalue()
+
+
+@pytest.fixture(scope='module')
+def bare(tmp_path_factory):
+    """Return the sample test bag without its geometry topics (the tokens and labels only)."""
+    path = tmp_path_factory.mktemp('bare') / 'bare'
+    with bag.BagWriter(path, custom_data=bag.read_info(SAMPLE_TEST).custom_data) as w:
+        for frame in bag.iter_frames(SAMPLE_TEST, bag.TOKEN_TOPICS):
+            w.write_frame(frame.stamp_ns, frame.tensors)
+    return path
+
+
+def test_fused_training_and_evaluation_on_the_sample_bags(fused, bare, tmp_path, capsys):
     # train --fuse-geometry fits the fused monitor on its validation frames; eval scores it
     # from the bags' geometry topics, beside the tokens' own metrics.
     from riskmonitor_ros import fusion as fusion_mod
-    from riskmonitor_ros.resources import SOURCE_BAGS
 
-    sample_train, sample_test = (SOURCE_BAGS / n for n in ('sample_train', 'sample_test'))
-    ckpt = tmp_path / 'fused.safetensors'
-    assert main(['train', str(sample_train), '--out', str(ckpt), '--epochs', '2',
-                 '--ensemble', '2', '--fuse-geometry', '--quiet']) == 0
-    assert 'fused with geometry: threshold' in capsys.readouterr().out
+    ckpt, printed = fused
+    assert 'fused with geometry: threshold' in printed
     record = read_checkpoint_info(ckpt)
     assert record.fusion.features == fusion_mod.FEATURES
     out, predictions = tmp_path / 'eval.json', tmp_path / 'p.csv'
-    assert main(['eval', str(ckpt), str(sample_test), '--json', str(out), '--predictions',
+    assert main(['eval', str(ckpt), str(SAMPLE_TEST), '--json', str(out), '--predictions',
                  str(predictions), '--quiet']) == 0
     report = json.loads(out.read_text())
     assert 0.5 < report['fused']['auroc'] <= 1.0
@@ -277,10 +302,60 @@ def test_fused_training_and_evaluation_on_the_sample_bags(tmp_path, capsys):
     header = predictions.read_text().splitlines()[0]
     assert header == 'bag,stamp_ns,label,risk,fused_risk'
     # A bag without the geometry topics cannot be scored fused: one clear error.
-    bare = tmp_path / 'bare'
-    with bag.BagWriter(bare, custom_data=bag.read_info(sample_test).custom_data) as w:
-        for frame in bag.iter_frames(sample_test, bag.TOKEN_TOPICS):
-            w.write_frame(frame.stamp_ns, frame.tensors)
     capsys.readouterr()
     assert main(['eval', str(ckpt), str(bare), '--quiet']) == 1
     assert 'has no planner outputs' in capsys.readouterr().err
+
+
+def _score_rows(argv, out):
+    assert main(['score', *map(str, argv), '--out', str(out), '--precision', 'fp32',
+                 '--no-plots', '--quiet']) == 0
+    with open(out / 'frames.csv', newline='') as f:
+        return list(csv.DictReader(f)), json.loads((out / 'summary.json').read_text())
+
+
+def test_score_applies_the_fused_monitor_as_eval_and_the_node(fused, tmp_path, capsys):
+    # score's risk is the fused one, eval's to 1e-6 (6 decimals in the CSV and the folded
+    # model's rounding); the brake policy runs on it at the fusion's threshold.
+    ckpt, _ = fused
+    model, record = load_checkpoint(ckpt)
+    data = dataset.load_dataset([SAMPLE_TEST], d=model.cfg.d, n_modes=model.cfg.n_modes)
+    _, token_risk = recipe.evaluate(model, record.threshold, data)
+    _, expected = recipe.evaluate_fusion(record.fusion, token_risk, data)
+    threshold = record.fusion.threshold
+    brakes = bag_scoring.brake_decisions(expected, data.stamp_ns, BrakeSettings(
+        threshold=record.threshold), np.full(expected.size, threshold))
+    for workers in ('1', '2'):
+        rows, summary = _score_rows([ckpt, SAMPLE_TEST, '--workers', workers],
+                                    tmp_path / workers)
+        assert [int(r['stamp_ns']) for r in rows] == data.stamp_ns.tolist()
+        np.testing.assert_allclose([float(r['risk']) for r in rows], expected, atol=1e-6,
+                                   rtol=0)
+        np.testing.assert_allclose([float(r['token_risk']) for r in rows], token_risk,
+                                   atol=1e-6, rtol=0)
+        assert {r['inputs'] for r in rows} == {'tokens+geometry'}
+        assert [r['brake'] == '1' for r in rows] == brakes.tolist()
+        assert summary['all']['inputs'] == {'tokens+geometry': 495, 'tokens': 0}
+        assert summary['geometry'] == {'inputs': 'auto', 'fused_threshold': threshold}
+    assert brakes.any() and not brakes.all()
+    assert 'inputs (auto): 495 frames tokens+geometry, 0 tokens alone' in capsys.readouterr().out
+    # --geometry off: the tokens alone, as a checkpoint without a fused monitor.
+    off, summary = _score_rows([ckpt, SAMPLE_TEST, '--geometry', 'off'], tmp_path / 'off')
+    assert 'token_risk' not in off[0] and 'inputs' not in off[0] and 'geometry' not in summary
+    assert [r['risk'] for r in off] == [r['token_risk'] for r in rows]
+
+
+def test_score_geometry_required_and_a_bag_without_geometry(fused, bare, tmp_path, capsys):
+    ckpt, _ = fused
+    err = _error(capsys, ['score', str(ckpt), str(SAMPLE_TEST), str(bare), '--geometry',
+                          'required', '--out', str(tmp_path / 'r'), '--quiet'])
+    assert err.startswith('riskmonitor score: error:') and 'bare' in err
+    assert '/planner/plan_waypoints' in err and 'required' in err
+    err = _error(capsys, ['score', str(DEFAULT_CHECKPOINT), str(SAMPLE_TEST), '--geometry',
+                          'required', '--out', str(tmp_path / 'r'), '--quiet'])
+    assert 'no fused monitor' in err
+    # auto: a bag without geometry is scored by the tokens alone, and says so.
+    rows, summary = _score_rows([ckpt, bare], tmp_path / 'auto')
+    assert {r['inputs'] for r in rows} == {'tokens'}
+    assert [r['risk'] for r in rows] == [r['token_risk'] for r in rows]
+    assert summary['all']['inputs'] == {'tokens+geometry': 0, 'tokens': 495}

@@ -8,9 +8,10 @@ import sys
 import numpy as np
 from ros_harness import next_domain_id, ros_env
 
-from riskmonitor_ros import bag, resources
+from riskmonitor_ros import bag, dataset, fusion, recipe, resources
 from riskmonitor_ros.bag_scoring import brake_decisions
 from riskmonitor_ros.brake import with_threshold
+from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint
 from riskmonitor_ros.frame_scorer import RiskScorer
 from riskmonitor_ros.thresholds import checkpoint_threshold
 
@@ -100,3 +101,39 @@ def test_demo_fails_loudly_when_the_node_cannot_start(tmp_path):
         env=ros_env(domain), capture_output=True, text=True, timeout=120)
     assert result.returncode == 1
     assert 'broken.safetensors' in result.stderr
+
+
+def _fused_checkpoint(path):
+    """Write the bundled checkpoint with a fused monitor fitted on the sample train bag."""
+    model, record = load_checkpoint(resources.default_checkpoint())
+    data = dataset.load_dataset([resources.SOURCE_BAGS / 'sample_train'])
+    _, risks = recipe.evaluate(model, record.threshold, data)
+    fitted = fusion.fit_fusion(risks, fusion.load_geometry(data, data.n_modes), data.labels,
+                               sigma0_grid=(1.0,))
+    save_checkpoint(path, model, record.threshold, {**record.info, 'fusion': fitted.to_dict()},
+                    weights_dtype='bfloat16', shift=record.shift)
+    return path
+
+
+def test_demo_compares_the_fused_risk_with_a_fused_checkpoint(tmp_path):
+    # The node gets the sample bag's geometry topics too: its fused risks, the token risks
+    # beneath and what scored each frame equal offline scoring's (score --geometry auto).
+    ckpt = _fused_checkpoint(tmp_path / 'fused.safetensors')
+    domain = next_domain_id()
+    result = subprocess.run(
+        [sys.executable, '-m', 'riskmonitor_ros.cli.main', 'demo', '--out', str(tmp_path),
+         '--checkpoint', str(ckpt), '--bags', str(resources.SOURCE_BAGS / 'sample_test'),
+         '--rate', '10', '--domain-id', str(domain), '--quiet'],
+        env=ros_env(domain), capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    report = json.loads((tmp_path / 'report.json').read_text())
+    assert report['frames_missing'] == 0 and report['brake_mismatches'] == 0
+    assert report['max_abs_diff_node_vs_offline'] <= AGREEMENT[report['precision']]
+    inputs = report['inputs']
+    assert inputs['tokens+geometry'] == report['frames_played'] > 100
+    assert inputs['tokens'] == 0 and inputs['mismatches'] == 0
+    with open(tmp_path / 'frames.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert {r['inputs'] for r in rows} == {'tokens+geometry'}
+    assert any(r['risk'] != r['token_risk'] for r in rows)  # the node's fused risk
+    assert '495 frames tokens+geometry' in result.stdout

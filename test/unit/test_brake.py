@@ -23,6 +23,17 @@ def test_the_hysteresis_is_relative_to_a_low_threshold():
     assert brake_series(risks, range(5), s) == [True, True, True, False, True]
 
 
+def test_each_frame_may_bring_its_own_threshold():
+    # A fused monitor's frames brake at the fusion's threshold, token-only ones at the tokens'
+    # (the node's BrakePolicy.update(risk, t, threshold)); release is relative to the frame's.
+    s = BrakeSettings(threshold=0.5, hysteresis=0.2, engage_frames=1, min_hold_s=0.0)
+    risks = [0.45, 0.55, 0.7, 0.6, 0.55, 0.3]
+    thresholds = [0.5, 0.6, 0.5, 0.8, 0.5, 0.5]
+    assert brake_series(risks, range(6), s, thresholds) == [False, False, True, False, True,
+                                                            False]
+    assert brake_series(risks, range(6), s, [0.5] * 6) == brake_series(risks, range(6), s)
+
+
 def test_minimum_hold_time_on_the_callers_clock():
     s = BrakeSettings(threshold=0.5, hysteresis=0.0, engage_frames=1, min_hold_s=1.0)
     policy = BrakePolicy(s)
