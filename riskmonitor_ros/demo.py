@@ -231,7 +231,8 @@ def run_demo(out, bags=None, checkpoint=None, rate=32.0, domain_id=None, progres
     log(f'demo: {len(paths)} bags, checkpoint {Path(checkpoint).name} '
         f'({record.config.model} x{record.config.n_members}), ROS domain {domain}')
     # The reference pass gives stamps, labels and sequences of every frame, and the offline
-    # risks at the node's precision (its default, auto), to compare the node's with.
+    # risks at the node's precision, to compare the node's with. The node is given that
+    # precision: its own 'auto' picks by a timing at start-up, which offline scoring cannot know.
     # A fused monitor fuses what has geometry, node and offline alike (geometry_inputs auto).
     settings = with_threshold(record.threshold)
     precision = resolve_precision('auto', 'cpu')
@@ -243,7 +244,7 @@ def run_demo(out, bags=None, checkpoint=None, rate=32.0, domain_id=None, progres
     report = {'frames_played': expected, 'domain_id': domain, 'precision': precision,
               'risk_tolerance': RISK_TOLERANCE[precision], 'node_log': str(out / 'node.log'),
               'failure': None}
-    params = {'checkpoint': str(checkpoint), 'qos_depth': QUEUE_DEPTH}
+    params = {'checkpoint': str(checkpoint), 'qos_depth': QUEUE_DEPTH, 'precision': precision}
     remaps = {'plan_token': bag.PLAN_TOKEN_TOPIC, 'motion_tokens': bag.MOTION_TOKENS_TOPIC}
     played = set().union(*(bag.read_info(p).topics for p in paths))
     geometry_topics = ()
