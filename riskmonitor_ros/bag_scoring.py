@@ -19,7 +19,8 @@ import warnings
 import numpy as np
 import torch
 
-from riskmonitor_ros import bag, brake, dataset, fused_scoring, inference, metrics
+from riskmonitor_ros import (bag, brake, dataset, fused_scoring, inference, metrics,
+                             onnx_model)
 from riskmonitor_ros.inference import inference_model
 from riskmonitor_ros.model import predict_all, predict_risk
 
@@ -210,9 +211,14 @@ def brake_decisions(risk, stamp_ns, settings, thresholds=None):
 
 def _predict(model, batch, device):
     """Return (risk (B,), member risks (E, B), horizon risks (H, B)) of a padded batch."""
+    mask = np.arange(batch.motion_tokens.shape[1]) < batch.n_agents[:, None]
+    if isinstance(model, onnx_model.OnnxExport):  # backend onnxruntime
+        risk, members, horizons, _ = model.graph()(
+            batch.plan_token, batch.motion_tokens.float().numpy(), mask)
+        return risk, members, np.ascontiguousarray(horizons.T)
     motion = batch.motion_tokens.to(device)
     plan = torch.from_numpy(batch.plan_token).to(device, motion.dtype)
-    mask = torch.from_numpy(np.arange(motion.shape[1]) < batch.n_agents[:, None]).to(device)
+    mask = torch.from_numpy(mask).to(device)
     if not model.cfg.horizon_steps:
         risk, members = predict_risk(model, plan, motion, mask)
         return risk.cpu().numpy(), members.cpu().numpy(), np.zeros((0, len(risk)), np.float32)
@@ -260,12 +266,15 @@ class FrameScores:
 def score_batches(model, batches, precision, device='cpu', progress=None, prefetch=True):
     """Return the FrameScores of padded batches (read_batches, batch_frames).
 
-    precision is 'fp32' or 'bf16' (inference.inference_model, as the node: weights cast once).
-    prefetch reads the next batch on a worker thread while the model scores this one; without
-    it, reading and scoring take turns on one thread (a worker process of scoring_pool).
+    model: a trained module (checkpoint.load_checkpoint's), precision 'fp32' or 'bf16'
+    (inference.inference_model, as the node: weights cast once); or an
+    onnx_model.OnnxExport (backend onnxruntime), which has its own precision. prefetch reads
+    the next batch on a worker thread while the model scores this one; without it, reading and
+    scoring take turns on one thread (a worker process of scoring_pool).
     """
     shift_model = getattr(model, 'shift', None)  # checkpoint.load_checkpoint's
-    model = inference_model(model, precision)
+    if not isinstance(model, onnx_model.OnnxExport):
+        model = inference_model(model, precision)
     parts = []
     for batch in _prefetch(batches) if prefetch else batches:
         risk, members, horizons = _predict(model, batch, device)

@@ -207,3 +207,50 @@ class OnnxGraph:
                  'motion_tokens': np.ascontiguousarray(motion_tokens, np.float32),
                  'agent_mask': np.ascontiguousarray(agent_mask, np.bool_)}
         return self.session.run(None, feeds)
+
+
+class OnnxExport:
+    """An export's bytes and record for offline scoring: picklable, one session per process.
+
+    bag_scoring scores with it where it would with a torch model (`cfg` and `shift` alike);
+    forked workers each open their own ONNX Runtime session on first use.
+    """
+
+    def __init__(self, data, path, threads=1):
+        self.data, self.path, self.threads = data, Path(path), threads
+        self.record, self.weights_sha256, self.precision = read_record(path, data)
+        self.cfg, self.shift = self.record.config, self.record.shift
+        self._graph = None
+
+    @classmethod
+    def load(cls, path, precision='auto', threads=1):
+        """Return the export of a .onnx file, or of a checkpoint exported now, at a precision.
+
+        precision: 'fp32' or 'int8' ('auto': the file's own, fp32 for a checkpoint).
+        """
+        path = Path(path)
+        if path.suffix.lower() == '.onnx':
+            if not path.is_file():
+                raise CheckpointError(f'{path}: no such ONNX file')
+            data = path.read_bytes()
+        else:
+            data = export_bytes(path)[0]
+        stored = read_record(path, data)[2]
+        if precision not in ('auto', 'fp32', 'int8'):
+            raise ValueError(f"precision must be auto, fp32 or int8 under backend onnxruntime, "
+                             f"got {precision!r}")
+        if precision == 'fp32' and stored == 'int8':
+            raise CheckpointError(f'{path}: an int8 export; run it at precision int8 or auto, '
+                                  'or export the checkpoint again without --int8')
+        if precision == 'int8' and stored == 'fp32':
+            data = quantize_int8(data)
+        return cls(data, path, threads)
+
+    def __getstate__(self):
+        return {**self.__dict__, '_graph': None}
+
+    def graph(self):
+        """Return this process's OnnxGraph of the export (made on first use)."""
+        if self._graph is None:
+            self._graph = OnnxGraph(self.path, self.data, self.threads)
+        return self._graph

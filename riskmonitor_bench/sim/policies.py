@@ -150,8 +150,11 @@ class TokenRisk:
 
     def __init__(self, checkpoint_path, kind=None, horizon_s=None):
         from riskmonitor_ros.frame_scorer import RiskScorer  # loads torch models: only when used
+        from riskmonitor_ros.inference import resolve_precision
 
-        self.scorer = RiskScorer(checkpoint_path)
+        # The precision by the CPU's native types, not by timing at load (the node's auto), so
+        # that runs repeat and the closed loop through ROS (ros_brake.node_params) computes alike.
+        self.scorer = RiskScorer(checkpoint_path, precision=resolve_precision('auto', 'cpu'))
         if kind is not None and self.scorer.cfg.model != kind:
             raise ValueError(f'{checkpoint_path} holds a {self.scorer.cfg.model!r} model, '
                              f'not {kind!r}')

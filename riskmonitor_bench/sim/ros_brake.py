@@ -32,6 +32,7 @@ from sensor_msgs.msg import Image
 from riskmonitor_ros import node_process as node_processes
 from riskmonitor_ros import tokens
 from riskmonitor_ros.brake import SEQUENCE_GAP_S
+from riskmonitor_ros.inference import resolve_precision
 from riskmonitor_bench.sim.generate import START_NS
 from riskmonitor_bench.sim.planner import bf16_round
 
@@ -69,8 +70,10 @@ class FrameClock:
 def node_params(checkpoint, threshold=None, brake_settings=None, timeout_s=NODE_TIMEOUT_S,
                 threads=1):
     """Return riskmonitor_node's parameters for a checkpoint and the brake settings to test."""
+    # The in-process policy's precision (policies.RiskMonitorPolicy), not the node's timed auto:
+    # both sides of the closed loop's comparison compute alike.
     params = {'checkpoint': str(checkpoint), 'timeout_s': float(timeout_s),
-              'threads': int(threads)}
+              'threads': int(threads), 'precision': resolve_precision('auto', 'cpu')}
     if brake_settings is not None:
         params.update(hysteresis=float(brake_settings.hysteresis),
                       engage_frames=int(brake_settings.engage_frames),

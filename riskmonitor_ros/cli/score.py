@@ -10,12 +10,14 @@ import torch
 from tqdm import tqdm
 
 from riskmonitor_ros import (bag, bag_scoring, checkpoint, fused_scoring, fusion, inference,
-                             scoring_workers, thresholds)
+                             onnx_model, scoring_workers, thresholds)
+from riskmonitor_ros.frame_scorer import BACKENDS, is_onnx, PRECISIONS
 from riskmonitor_ros.score_report import bag_names, format_inputs, format_table, write_plots
 from riskmonitor_ros.brake import BrakeSettings, with_threshold
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.allocator import keep_freed_memory
 from riskmonitor_ros.cli.common import add_truncated_argument, warn_read_report
+from riskmonitor_ros.extras import missing_extra
 
 HELP = ('Score token bags offline: per-frame risk and brake decisions (CSV), a summary with '
         'metrics where the bags have labels, and plots.')
@@ -24,7 +26,8 @@ HELP = ('Score token bags offline: per-frame risk and brake decisions (CSV), a s
 def add_arguments(parser):
     """Declare the verb's arguments."""
     parser.add_argument('checkpoint', type=argtypes.existing_path, metavar='CKPT',
-                        help='checkpoint written by riskmonitor train')
+                        help='checkpoint written by riskmonitor train, or its ONNX export '
+                             '(riskmonitor export; --backend onnxruntime)')
     parser.add_argument('bags', nargs='+', type=argtypes.existing_path, metavar='BAG',
                         help='token bags, labelled (with /planner/collision_loss) or not')
     parser.add_argument('--out', type=Path, default=Path('riskmonitor_score'), metavar='DIR',
@@ -67,9 +70,13 @@ def add_arguments(parser):
                              f'{bag_scoring.RISK_TOPIC} and {bag_scoring.BRAKE_TOPIC} at the '
                              'frame stamps')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
-    parser.add_argument('--precision', choices=inference.PRECISIONS, default='auto',
-                        help='auto = bf16 where the CPU has native bf16, else fp32, as the '
-                             'node\'s precision parameter (bf16 risks within about 6e-3 of fp32)')
+    parser.add_argument('--backend', choices=BACKENDS, default='torch',
+                        help="torch, or onnxruntime (the onnx extra): the node's backend "
+                             'parameter; a .safetensors checkpoint is exported in memory first')
+    parser.add_argument('--precision', choices=PRECISIONS, default='auto',
+                        help='torch: fp32 or bf16 (auto: bf16 where the CPU has native bf16; '
+                             'bf16 risks within about 6e-3 of fp32); onnxruntime: fp32 or int8 '
+                             "(auto: the export's own)")
     parser.add_argument('--batch-size', type=argtypes.positive_int, default=64,
                         help='frames per forward pass')
     parser.add_argument('--threads', type=int, default=0,
@@ -84,7 +91,26 @@ def add_arguments(parser):
 
 def main(args):
     """Run the verb; return the exit code."""
-    model, record = checkpoint.load_checkpoint(args.checkpoint, args.device)
+    if args.backend == 'torch':
+        if is_onnx(args.checkpoint):
+            raise checkpoint.CheckpointError(f'{args.checkpoint}: an ONNX export runs under '
+                                             '--backend onnxruntime')
+        if args.precision == 'int8':
+            print('riskmonitor score: error: --precision int8 runs under --backend onnxruntime',
+                  file=sys.stderr)
+            return 1
+        model, record = checkpoint.load_checkpoint(args.checkpoint, args.device)
+        precision = inference.resolve_precision(args.precision, args.device)
+    else:
+        if args.precision == 'bf16':
+            print('riskmonitor score: error: --precision bf16 runs under --backend torch',
+                  file=sys.stderr)
+            return 1
+        try:
+            model = onnx_model.OnnxExport.load(args.checkpoint, args.precision)
+        except ModuleNotFoundError as err:
+            raise missing_extra('onnx', '--backend onnxruntime', err) from None
+        record, precision = model.record, model.precision
     try:
         mode_threshold = thresholds.checkpoint_threshold(
             record, args.threshold_mode, args.false_alarm_budget, args.miss_budget)
@@ -98,7 +124,6 @@ def main(args):
     # One core reads and decompresses the bag while the others run the model.
     torch.set_num_threads(args.threads or max(1, (os.cpu_count() or 2) - 1))
     keep_freed_memory()
-    precision = inference.resolve_precision(args.precision, args.device)
     total = sum(bag.read_info(p, True).message_counts.get(bag.PLAN_TOKEN_TOPIC, 0)
                 for p in args.bags)
     workers = args.workers or (os.cpu_count() or 1)
@@ -106,7 +131,8 @@ def main(args):
     with tqdm(total=total, desc='score', unit='frame', disable=args.quiet,
               leave=False) as progress:
         results = scoring_workers.score_bags(
-            model, args.bags, settings, args.batch_size, precision, args.device,
+            model, args.bags, settings, args.batch_size,
+            precision if args.backend == 'torch' else 'fp32', args.device,
             args.allow_truncated, progress, workers, geometry)
     for path, result in zip(args.bags, results):
         warn_read_report(path, result.report)
@@ -122,7 +148,7 @@ def main(args):
         brake={**asdict(settings), 'threshold_from': args.threshold_mode
                if args.threshold is None else '--threshold'},
         calibrated=record.calibration is not None,
-        precision=precision, seconds=elapsed_s)
+        backend=args.backend, precision=precision, seconds=elapsed_s)
     if geometry is not None:
         summary['geometry'] = {'inputs': args.geometry, 'fused_threshold': geometry.threshold}
     if args.bag_out:
@@ -138,7 +164,8 @@ def main(args):
                                     None if geometry is None else geometry.threshold)]
     (args.out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     frames = summary['all']['frames']
-    print(f'{args.checkpoint}: {model.cfg.model} x{model.cfg.n_members}, {precision}; '
+    print(f'{args.checkpoint}: {model.cfg.model} x{model.cfg.n_members}, {args.backend} '
+          f'{precision}; '
           f'{frames} frames in {elapsed_s:.1f} s ({frames / elapsed_s:.0f} frames/s)')
     print(format_table(summary, names))
     print(f'brake: threshold {settings.threshold:.3f} ({summary["brake"]["threshold_from"]}), '

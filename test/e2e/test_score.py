@@ -146,6 +146,39 @@ def test_bf16_stays_close_to_fp32(files, tmp_path):
     assert np.abs(got - risks).max() > 1e-6  # bf16 arithmetic, not fp32's
 
 
+@pytest.mark.parametrize('workers', ['1', '2'])
+def test_onnxruntime_backend_scores_as_torch(files, tmp_path, workers, capsys):
+    from riskmonitor_ros import onnx_model
+    export = tmp_path / 'rm.onnx'
+    onnx_model.export(files / 'rm.safetensors', export)
+    runs = {'torch': [str(files / 'rm.safetensors'), '--precision', 'fp32'],
+            'onnx': [str(export), '--backend', 'onnxruntime'],
+            'exported_now': [str(files / 'rm.safetensors'), '--backend', 'onnxruntime']}
+    rows = {}
+    for name, head in runs.items():
+        assert main(['score', *head, str(files / 'drives'), str(files / 'unlabelled'),
+                     '--out', str(tmp_path / name), '--workers', workers, '--no-plots',
+                     '--quiet']) == 0
+        rows[name] = _rows(tmp_path / name / 'frames.csv')
+        summary = json.loads((tmp_path / name / 'summary.json').read_text())
+        assert summary['backend'] == ('torch' if name == 'torch' else 'onnxruntime')
+    for name in ('onnx', 'exported_now'):
+        assert len(rows[name]) == len(rows['torch']) > 0
+        for a, b in zip(rows['torch'], rows[name]):
+            assert (a['bag'], a['stamp_ns'], a['brake']) == (b['bag'], b['stamp_ns'], b['brake'])
+            for key in ('risk', 'member_0_risk', 'member_2_risk'):
+                assert float(a[key]) == pytest.approx(float(b[key]), abs=2e-6)
+    capsys.readouterr()
+    # An export under torch, and a precision of the other backend, are one line each.
+    assert main(['score', str(export), str(files / 'drives'), '--out', str(tmp_path / 'x'),
+                 '--quiet']) == 1
+    assert main(['score', str(export), str(files / 'drives'), '--out', str(tmp_path / 'y'),
+                 '--backend', 'onnxruntime', '--precision', 'bf16', '--quiet']) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and 'runs under --backend onnxruntime' in err[0]
+    assert 'bf16 runs under --backend torch' in err[1]
+
+
 def test_unlabelled_bag_scores_without_metrics(files, tmp_path, capsys):
     assert main(['score', str(files / 'rm.safetensors'), str(files / 'unlabelled'),
                  str(files / 'drives'), '--out', str(tmp_path), '--precision', 'fp32',

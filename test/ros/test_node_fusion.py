@@ -92,7 +92,8 @@ def rigs(tmp_path):
     made = []
 
     def make(geometry=True, **params):
-        made.append(FusedRig(tmp_path, geometry, **params))
+        # fp32 pinned: the node's auto precision is timed at start-up, the offline scorer's too
+        made.append(FusedRig(tmp_path, geometry, **{'precision': 'fp32', **params}))
         return made[-1]
     yield make
     for rig in made:
@@ -107,7 +108,7 @@ def test_frames_with_geometry_are_fused_and_without_it_scored_by_the_tokens(rigs
     for i, ((_, geometry, first), motion) in enumerate(zip(frames, motions)):
         rig.frame(i, motion, geometry, geometry_first=first)
     assert rig.client.spin_until(lambda: len(rig.frame_statuses()) == 3, 10), rig.node.log()
-    scorer = RiskScorer(rig.ckpt)
+    scorer = RiskScorer(rig.ckpt, precision='fp32')
     token_risks = [scorer.score(np.zeros(D, np.float32), m)[0] for m in motions]
     expected = []
     for (_, geometry, _), motion, token_risk in zip(frames, motions, token_risks):

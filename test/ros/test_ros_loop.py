@@ -20,6 +20,7 @@ from riskmonitor_bench.sim.ros_brake import (FrameClock, node_process, RosBrakeS
 from riskmonitor_ros import tokens
 from riskmonitor_ros.brake import brake_series, with_threshold
 from riskmonitor_ros.frame_scorer import RiskScorer
+from riskmonitor_ros.inference import resolve_precision
 from riskmonitor_ros.thresholds import checkpoint_threshold
 
 SCENE = 'stationary-00'  # an obstacle on a 2-lane road: the risk crosses the threshold, it brakes
@@ -89,7 +90,8 @@ def _expected_first_frame(frame):
     """Return (risk, brake) of a drive's first frame: the checkpoint's model and brake policy."""
     previous = torch.get_num_threads()
     try:
-        scorer = RiskScorer(DEFAULT_CHECKPOINT, threads=1)  # the node's arithmetic (threads 1)
+        scorer = RiskScorer(DEFAULT_CHECKPOINT, threads=1,  # the node's arithmetic (threads 1)
+                            precision=resolve_precision('auto', 'cpu'))
         risk, _ = scorer.score(bf16_round(frame.plan_token), bf16_round(frame.motion_tokens))
     finally:
         torch.set_num_threads(previous)
