@@ -11,12 +11,18 @@ another is at least AUTO_MARGIN faster (docs/performance.md has the figures per 
 """
 from pathlib import Path
 import time
+import warnings
 
 import numpy as np
 import torch
 
 from riskmonitor_ros.checkpoint import CheckpointError, load_checkpoint
 from riskmonitor_ros.scoring_graph import ScoringGraph
+
+# The node's token arrays are read-only views of its messages; the graph only reads its
+# inputs, so torch's warning about non-writable arrays does not apply.
+warnings.filterwarnings('ignore', message='The given NumPy array is not writable',
+                        category=UserWarning, module=__name__)
 
 BACKENDS = ('torch', 'onnxruntime')
 BACKEND_PRECISIONS = {'torch': ('fp32', 'bf16'), 'onnxruntime': ('fp32', 'int8')}
