@@ -366,12 +366,29 @@ def test_bad_checkpoint_is_one_clear_error_and_exit_code_1(tmp_path, content):
     assert 'broken.safetensors' in result.stderr and 'Traceback' not in result.stderr
 
 
+@pytest.mark.parametrize('params,message', [
+    (['backend:=tensorrt'], "backend must be one of ('torch', 'onnxruntime'), got 'tensorrt'"),
+    (['backend:=onnxruntime', 'checkpoint:={junk}'], 'junk.onnx: not a readable ONNX file'),
+    (['checkpoint:={junk}'], 'junk.onnx: an ONNX export runs under backend onnxruntime')])
+def test_bad_backend_or_model_file_is_one_clear_error(tmp_path, params, message):
+    junk = tmp_path / 'junk.onnx'
+    junk.write_bytes(b'not an onnx model')
+    args = [a for p in params for a in ('-p', p.format(junk=junk))]
+    result = subprocess.run([sys.executable, '-m', 'riskmonitor_ros.node', '--ros-args', *args],
+                            env=ros_env(next_domain_id()), capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 1, result.stderr
+    assert message in result.stderr and 'Traceback' not in result.stderr
+    assert len([line for line in result.stderr.splitlines() if 'FATAL' in line]) == 1
+
+
 def test_bad_precision_is_one_clear_error_and_exit_code_1():
     result = subprocess.run(
         [sys.executable, '-m', 'riskmonitor_ros.node', '--ros-args', '-p', 'precision:=fp16'],
         env=ros_env(next_domain_id()), capture_output=True, text=True, timeout=60)
     assert result.returncode == 1
-    assert "precision must be one of ('auto', 'bf16', 'fp32'), got 'fp16'" in result.stderr
+    assert "precision must be one of ('auto', 'fp32', 'bf16') under backend torch, got 'fp16'" \
+        in result.stderr
     assert 'Traceback' not in result.stderr
 
 
