@@ -81,7 +81,9 @@ class GemmFloor:
             path = Path(tmp) / 'gemm.onnx'
             path.write_bytes(data)
             from onnxruntime.quantization import quantize_dynamic, QuantType
-            quantize_dynamic(str(path), str(Path(tmp) / 'gemm8.onnx'), weight_type=QuantType.QInt8)
+            with onnx_model._quiet_exporter():
+                quantize_dynamic(str(path), str(Path(tmp) / 'gemm8.onnx'),
+                                 weight_type=QuantType.QInt8)
             data = (Path(tmp) / 'gemm8.onnx').read_bytes()
         options = ort.SessionOptions()
         options.intra_op_num_threads = options.inter_op_num_threads = 1
@@ -158,6 +160,12 @@ def profile_part(scorer, frames=200):
 
 
 def accuracy_part(scorers, bags, batch_size=64):
+    """Print AUROC and AP of every variant on each labelled bag and on all of them together."""
+    for group in ([[b] for b in bags] + [bags] if len(bags) > 1 else [bags]):
+        accuracy_table(scorers, group, batch_size)
+
+
+def accuracy_table(scorers, bags, batch_size):
     """Print AUROC and AP of every variant on labelled bags, and their cost against torch fp32."""
     cfg = next(iter(scorers.values())).cfg
     data = dataset.load_dataset(bags, d=cfg.d, n_modes=cfg.n_modes)
@@ -197,6 +205,8 @@ def main():
     parser.add_argument('--bags', type=Path, nargs='+', default=[SOURCE_BAGS / 'sample_test'])
     parser.add_argument('--rounds', type=int, default=20)
     parser.add_argument('--per-round', type=int, default=10)
+    parser.add_argument('--no-model', action='store_true',
+                        help='skip the model timings (e.g. accuracy only, on a busy machine)')
     parser.add_argument('--profile', action='store_true', help='op-by-op profile of N_a 0')
     parser.add_argument('--node', action='store_true', help='also the node through Fast DDS')
     parser.add_argument('--score', action='store_true', help='also offline scoring')
@@ -218,18 +228,19 @@ def main():
         for variant in VARIANTS:
             floors[variant] = GemmFloor(*variant, cfg.n_modes * cfg.d,
                                         cfg.n_members * cfg.hidden_dim, tmp)
-        rows = model_part(scorers, floors, args.rounds, args.per_round)
+        rows = {} if args.no_model else model_part(scorers, floors, args.rounds, args.per_round)
         if args.profile:
             profile_part(scorers['torch', 'fp32'])
         accuracy_part(scorers, [str(b) for b in args.bags])
-        print('\ntargets: model p50 at N_a <= 4 (ms, target <= 1.0); at N_a 50 / 300 the ratio '
-              'to the floor (target <= 1.25)')
-        for variant in VARIANTS:
+        if rows:
+            print('\ntargets: model p50 at N_a <= 4 (ms, target <= 1.0); at N_a 50 / 300 the '
+                  'ratio to the floor (target <= 1.25)')
+        for variant in VARIANTS if rows else ():
             small = max(rows[variant, n][0] for n in AGENTS if n <= 4)
             ratios = ' / '.join(f'{rows[variant, n][0] / rows[variant, n][2]:.2f}'
                                 for n in (50, 300))
             print(f'{" ".join(variant):>18}: N_a <= 4 {small:.3f} ms; ratio {ratios}')
-        if args.node:
+        if args.node and rows:
             for backend in ('torch', 'onnxruntime'):
                 model_p99 = {n: max(rows[(backend, p), n][1] for p in ('fp32',))
                              for n in (50, 300)}
