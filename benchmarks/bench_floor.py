@@ -139,6 +139,29 @@ def model_part(scorers, floors, rounds, per_round):
     return rows
 
 
+def weights_floor(scorer, repeats=200):
+    """Print the time to read the torch scorer's inference weights once: batch 1's floor."""
+    params = [t.detach().reshape(-1) for t in scorer.graph.graph.state_dict().values()
+              if t.is_floating_point()]
+    flat = torch.cat(params)
+    for _ in range(10):
+        flat.sum()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        flat.sum()
+        times.append(time.perf_counter() - start)
+    ms = 1e3 * float(np.median(times))
+    size = flat.numel() * flat.element_size() / 1e6
+    fuser = scorer.graph.graph.model.fuser_in_wide
+    fuser_mb = fuser.numel() * fuser.element_size() / 1e6
+    print(f'\nweights floor ({scorer.describe()}): reading all {size:.1f} MB of inference '
+          f'weights once takes {ms:.3f} ms ({size / ms:.1f} GB/s). A frame of a few agents '
+          f'reads each weight once, so this bounds its model time from below; a frame with no '
+          f'agent skips the fuser\'s {fuser_mb:.1f} MB: {ms * (1 - fuser_mb / size):.3f} ms')
+    return ms
+
+
 def profile_part(scorer, frames=200):
     """Print torch's profile of N_a = 0 frames: where the fixed cost goes."""
     from torch.profiler import profile, record_function  # noqa: F401
@@ -230,6 +253,7 @@ def main():
                                         cfg.n_members * cfg.hidden_dim, tmp)
         rows = {} if args.no_model else model_part(scorers, floors, args.rounds, args.per_round)
         if args.profile:
+            weights_floor(scorers['torch', 'fp32'])
             profile_part(scorers['torch', 'fp32'])
         accuracy_part(scorers, [str(b) for b in args.bags])
         if rows:

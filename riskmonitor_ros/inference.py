@@ -128,10 +128,10 @@ class FoldedRiskMonitor(nn.Module):
     def __init__(self, model):
         super().__init__()
         self.cfg = model.cfg
-        self.fuser_in = model.fuser_in
         # Inference gives every member the same motion tokens: then the members' first fuser
         # layers are one GEMM, x (B N_a, N_m d) @ (N_m d, E H), the machine's widest (and the
-        # benchmark's floor), instead of E narrow ones.
+        # benchmark's floor), instead of E narrow ones. The weights are kept once, in that
+        # layout; members with their own tokens read them as E strided (N_m d, H) blocks.
         e, n_in, n_hidden = model.fuser_in.weight.shape
         with torch.no_grad():
             self.register_buffer('fuser_in_wide', model.fuser_in.weight.detach().permute(
@@ -168,8 +168,10 @@ class FoldedRiskMonitor(nn.Module):
             hidden = F.relu(wide, inplace=True).view(b * a, e, n_hidden).transpose(0, 1)
             hidden = hidden.contiguous().view(e, b, a, n_hidden)
         else:
-            hidden = F.relu(self.fuser_in(motion_tokens.reshape(e, b * a, n_m * d)),
-                            inplace=True).view(e, b, a, n_hidden)
+            weight = self.fuser_in_wide.view(n_m * d, e, n_hidden).transpose(0, 1)
+            bias = self.fuser_in_wide_bias.view(e, 1, n_hidden)
+            hidden = F.relu(torch.baddbmm(bias, motion_tokens.reshape(e, b * a, n_m * d),
+                                          weight), inplace=True).view(e, b, a, n_hidden)
         x = plan_token
         for layer in self.layers:
             x = layer(x, hidden, agent_mask)
