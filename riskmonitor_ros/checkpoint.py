@@ -135,23 +135,29 @@ def _read(path, load_weights):
             state = {k: f.get_tensor(k) for k in f.keys()} if load_weights else None
     except (SafetensorError, OSError, ValueError) as err:
         raise CheckpointError(f'{path}: not a readable safetensors file ({err})') from None
-    if meta.get('format') != FORMAT:
-        raise CheckpointError(f'{path}: not a riskmonitor_ros checkpoint (format '
-                              f'{meta.get("format")!r})')
+    record = record_from_metadata(path, meta)
+    if state is not None and weights_digest(state) != meta.get('weights_sha256'):
+        raise CheckpointError(f'{path}: weights do not match their recorded SHA-256; the file '
+                              'was altered or damaged')
+    return record, state
+
+
+def record_from_metadata(path, meta, expected_format=FORMAT, what='checkpoint', hint=''):
+    """Return the CheckpointInfo that a file's metadata strings record (a checkpoint's, or an
+    ONNX export's with its own format name); CheckpointError naming the file otherwise."""
+    if meta.get('format') != expected_format:
+        raise CheckpointError(f'{path}: not a riskmonitor_ros {what} (format '
+                              f'{meta.get("format")!r}){hint}')
     if meta.get('format_version') != FORMAT_VERSION:
-        raise CheckpointError(f'{path}: checkpoint format version {meta.get("format_version")!r}'
+        raise CheckpointError(f'{path}: {what} format version {meta.get("format_version")!r}'
                               f' is not supported (this build reads {FORMAT_VERSION})')
     try:
         config = ModelConfig.from_dict(json.loads(meta['config']))
         threshold = float(meta['threshold'])
-        info = json.loads(meta.get('info', '{}'))
-        record = CheckpointInfo(config, threshold, info)
+        record = CheckpointInfo(config, threshold, json.loads(meta.get('info', '{}')))
         record.calibration, record.fusion  # a malformed one fails here
     except (KeyError, ValueError, TypeError) as err:
-        raise CheckpointError(f'{path}: invalid checkpoint record ({err})') from None
+        raise CheckpointError(f'{path}: invalid {what} record ({err})') from None
     if not 0.0 <= threshold <= 1.0:
         raise CheckpointError(f'{path}: recorded threshold {threshold} is not in [0, 1]')
-    if state is not None and weights_digest(state) != meta.get('weights_sha256'):
-        raise CheckpointError(f'{path}: weights do not match their recorded SHA-256; the file '
-                              'was altered or damaged')
-    return CheckpointInfo(config=config, threshold=threshold, info=info), state
+    return record

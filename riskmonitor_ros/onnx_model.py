@@ -25,9 +25,8 @@ import warnings
 import numpy as np
 import torch
 
-from riskmonitor_ros.checkpoint import (CheckpointError, CheckpointInfo, FORMAT_VERSION,
-                                        load_checkpoint)
-from riskmonitor_ros.model import ModelConfig
+from riskmonitor_ros.checkpoint import (CheckpointError, FORMAT_VERSION, load_checkpoint,
+                                        record_from_metadata)
 from riskmonitor_ros.scoring_graph import INPUTS, OUTPUTS, ScoringGraph
 from riskmonitor_ros.shift import ShiftModel, TENSORS as SHIFT_TENSORS
 
@@ -146,25 +145,20 @@ def read_record(path, model_bytes=None):
         raise CheckpointError(f'{path}: not a readable ONNX file ({type(err).__name__})') from None
     meta = {p.key[len(PREFIX):]: p.value for p in proto.metadata_props
             if p.key.startswith(PREFIX)}
-    if meta.get('format') != FORMAT:
-        raise CheckpointError(f'{path}: not a riskmonitor ONNX export (no {PREFIX}format '
-                              f'{FORMAT!r} in its metadata); make one with riskmonitor export')
-    if meta.get('format_version') != FORMAT_VERSION:
-        raise CheckpointError(f'{path}: export format version {meta.get("format_version")!r} '
-                              f'is not supported (this build reads {FORMAT_VERSION})')
-    try:
-        config = ModelConfig.from_dict(json.loads(meta['config']))
-        record = CheckpointInfo(config, float(meta['threshold']), json.loads(meta['info']))
-        record.calibration, record.fusion  # a malformed one fails here
-        if 'shift' in meta:
+    record = record_from_metadata(path, meta, FORMAT, 'ONNX export',
+                                  '; make one with riskmonitor export')
+    if 'shift' in meta:
+        try:
             shift = json.loads(meta['shift'])
             record.shift = ShiftModel.from_tensors(
                 {k: torch.tensor(shift[k], dtype=torch.float64) for k in
                  (f'shift.{name}' for name in SHIFT_TENSORS)}, shift['threshold'])
-    except (KeyError, ValueError, TypeError) as err:
-        raise CheckpointError(f'{path}: invalid riskmonitor record in its metadata '
-                              f'({err})') from None
-    _check_graph(path, proto, config)
+        except (KeyError, ValueError, TypeError) as err:
+            raise CheckpointError(f'{path}: invalid shift statistics in its metadata '
+                                  f'({err})') from None
+    if 'checkpoint_weights_sha256' not in meta:
+        raise CheckpointError(f'{path}: no source checkpoint digest in its metadata')
+    _check_graph(path, proto, record.config)
     return record, meta['checkpoint_weights_sha256'], meta.get('precision', 'fp32')
 
 

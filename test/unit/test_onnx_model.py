@@ -103,7 +103,7 @@ def test_files_that_are_not_a_matching_export_are_refused_naming_them(bundled, t
         onnx_model.read_record(junk)
     plain = tmp_path / 'plain.onnx'
     _plain_onnx(plain)
-    with pytest.raises(CheckpointError, match=r'plain\.onnx: not a riskmonitor ONNX export'):
+    with pytest.raises(CheckpointError, match=r'plain\.onnx: not a riskmonitor_ros ONNX export'):
         RiskScorer(plain, backend='onnxruntime')
     # An export whose record says another token width than its graph takes.
     proto = onnx.load(str(bundled))
