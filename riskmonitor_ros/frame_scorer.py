@@ -64,26 +64,14 @@ def _graphs(path, backend, precisions, device, threads):
     from riskmonitor_ros import onnx_model  # the onnx extra: only for this backend
     if torch.device(device).type != 'cpu':
         raise ValueError(f'backend onnxruntime runs on the CPU, not {device}')
-    if is_onnx(path):
-        data = Path(path).read_bytes() if Path(path).is_file() else None
-        if data is None:
-            raise CheckpointError(f'{path}: no such ONNX file')
-        record, _, stored = onnx_model.read_record(path, data)
-        if stored == 'int8' and precisions != ('int8',):
-            if 'fp32' in precisions and len(precisions) == 1:
-                raise CheckpointError(f'{path}: an int8 export; run it at precision int8 or '
-                                      'auto, or export the checkpoint again without --int8')
-            precisions = ('int8',)
-        variants = {stored: data}
-    else:
-        data, record = onnx_model.export_bytes(path)
-        variants = {'fp32': data}
-    graphs = {}
-    for p in precisions:
-        if p not in variants:
-            variants[p] = onnx_model.quantize_int8(variants['fp32'])
-        graphs[p] = onnx_model.OnnxGraph(path, variants[p], threads)
-    return graphs, record
+    # The file's own precision, or the one asked for; auto also tries int8 beside an fp32 one.
+    wanted = precisions[0] if len(precisions) == 1 else 'auto'
+    base = onnx_model.OnnxExport.load(path, wanted, threads)
+    graphs = {base.precision: base.graph()}
+    if wanted == 'auto' and base.precision == 'fp32':
+        graphs['int8'] = onnx_model.OnnxExport(onnx_model.quantize_int8(base.data), path,
+                                               threads).graph()
+    return graphs, base.record
 
 
 def _time_frames(graph, d, n_modes):

@@ -229,16 +229,16 @@ class OnnxExport:
             data = path.read_bytes()
         else:
             data = export_bytes(path)[0]
-        stored = read_record(path, data)[2]
         if precision not in ('auto', 'fp32', 'int8'):
             raise ValueError(f"precision must be auto, fp32 or int8 under backend onnxruntime, "
                              f"got {precision!r}")
-        if precision == 'fp32' and stored == 'int8':
+        export = cls(data, path, threads)
+        if precision == 'fp32' and export.precision == 'int8':
             raise CheckpointError(f'{path}: an int8 export; run it at precision int8 or auto, '
                                   'or export the checkpoint again without --int8')
-        if precision == 'int8' and stored == 'fp32':
-            data = quantize_int8(data)
-        return cls(data, path, threads)
+        if precision == 'int8' and export.precision == 'fp32':
+            export = cls(quantize_int8(data), path, threads)
+        return export
 
     def __getstate__(self):
         return {**self.__dict__, '_graph': None}
