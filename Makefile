@@ -36,7 +36,7 @@ lint: $(TEST_STAMP)
 	$(PY) -m flake8 riskmonitor_ros riskmonitor_bench test benchmarks scripts setup.py
 
 test: lint
-	$(PY) -m pytest -q -n 2 --dist load test
+	$(PY) -m pytest -q -n 2 --dist loadgroup test
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info

@@ -30,7 +30,8 @@
   <exec_depend>python3-zstandard</exec_depend>
   <!-- Not in rosdep's default keys: install with pip (see README): torch==2.13.0, mcap,
        mcap-ros2-support, safetensors; for backend onnxruntime and `riskmonitor export`
-       (optional, the onnx extra): onnx, onnxruntime, onnxscript. -->
+       (optional, the onnx extra): onnx, onnxruntime, onnxscript; for score and sim generate
+       on a Ray cluster (optional, the cluster extra): ray. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -7,6 +7,7 @@ PACKAGE = 'riskmonitor_ros'
 # motmetrics: the CLEAR MOT counts of the nuScenes tracking protocol (sim/perception_stats.py)
 SIM = ['highway-env==1.12.1', 'gymnasium==1.4.0', 'scipy>=1.9', 'motmetrics==1.4.0']
 ONNX = ['onnx>=1.16', 'onnxruntime>=1.18', 'onnxscript>=0.2']
+CLUSTER = ['ray>=2.40']
 
 
 def tree(directory):
@@ -60,7 +61,9 @@ setup(
         ],
         # ONNX export (`riskmonitor export`) and the node's and score's onnxruntime backend.
         'onnx': ONNX,
-        'test': SIM + ONNX + [
+        # `score --ray` and `sim generate --ray`: work as tasks on a Ray cluster (docs/scale.md).
+        'cluster': CLUSTER,
+        'test': SIM + ONNX + CLUSTER + [
             'pytest>=7', 'pytest-xdist>=3.5', 'scikit-learn>=1.3', 'flake8>=6', 'rosbags>=0.11',
             # colcon, to build the package in a workspace as a ROS 2 user would
             'colcon-core', 'colcon-python-setup-py', 'colcon-ros', 'colcon-package-information',

@@ -11,6 +11,7 @@ parser of its own. Frames (iter_frames) are what training, evaluation and scorin
 """
 from dataclasses import dataclass, field
 import functools
+import glob
 from operator import attrgetter
 import os
 from pathlib import Path
@@ -342,6 +343,44 @@ def _resolve(path):
         if not p.is_file():
             raise BagError(f'{p}: listed in {path / "metadata.yaml"} but missing')
     return info, files
+
+
+def _is_bag_dir(path):
+    return (path / 'metadata.yaml').is_file() or any(path.glob('*.mcap'))
+
+
+def find_bags(spec):
+    """Return the bags a command-line argument names, in path order.
+
+    A bag (a directory with metadata.yaml or .mcap files, or an MCAP file) is itself; another
+    directory is every bag in its tree; a glob pattern (*, ?, [...]; ** for any depth) is every
+    bag of its matches. BagError when it names none.
+    """
+    if glob.has_magic(str(spec)):
+        matches = sorted(glob.glob(str(spec), recursive=True))
+        if not matches:
+            raise BagError(f'{spec}: matches no file or directory')
+        found = [b for m in matches if Path(m).is_dir() or m.endswith('.mcap')
+                 for b in find_bags(m)]
+        if not found:
+            raise BagError(f'{spec}: matches no bag (a directory with metadata.yaml or .mcap '
+                           'files, or an .mcap file)')
+        return list(dict.fromkeys(found))  # a bag under two matches, once
+    path = Path(spec)
+    if path.is_file() or (path.is_dir() and _is_bag_dir(path)):
+        return [path]
+    if not path.is_dir():
+        raise BagError(f'{path}: no such bag directory or MCAP file')
+    found = []
+    for root, dirs, _ in os.walk(path):
+        dirs.sort()
+        bags = [d for d in dirs if _is_bag_dir(Path(root, d))]
+        found += [Path(root, d) for d in bags]
+        dirs[:] = [d for d in dirs if d not in bags]  # a bag's own subdirectories are its
+    if not found:
+        raise BagError(f'{path}: no bag under it (a directory with metadata.yaml or .mcap '
+                       'files)')
+    return sorted(found)
 
 
 def _has_footer(stream, path):

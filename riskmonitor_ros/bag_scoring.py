@@ -23,12 +23,16 @@ from riskmonitor_ros import (bag, brake, dataset, fused_scoring, inference, metr
                              onnx_model)
 from riskmonitor_ros.inference import inference_model
 from riskmonitor_ros.model import predict_all, predict_risk
+from riskmonitor_ros.tokens import TokenContractError
 
 # The padder copies read-only message arrays into its buffers (torch.from_numpy only as the
 # source of a copy_, never written): torch's warning about non-writable arrays does not apply.
 warnings.filterwarnings('ignore', message='The given NumPy array is not writable',
                         category=UserWarning, module=__name__)
 
+# What stops one bag and not the others (scoring_workers' keep_going): the bag itself, not
+# the code. Any other error is a fault of this program and stops the scoring.
+BAG_ERRORS = (bag.BagError, TokenContractError, OSError)
 RISK_TOPIC = '/riskmonitor/risk'  # the names of the node's outputs, so viewers line them up
 BRAKE_TOPIC = '/riskmonitor/brake'
 
@@ -263,26 +267,47 @@ class FrameScores:
         return cls(*(np.concatenate(c, axis=-1) for c in columns))
 
 
+@dataclass(frozen=True)
+class PreparedModel:
+    """A model made ready to score once (prepare): folded and cast, or an ONNX export."""
+
+    model: object  # inference.inference_model's, or an onnx_model.OnnxExport
+    shift: object  # the checkpoint's shift.ShiftModel, or None
+    precision: str
+
+    @property
+    def cfg(self):
+        return self.model.cfg
+
+
+def prepare(model, precision):
+    """Return the PreparedModel of a trained module (checkpoint.load_checkpoint's) in precision
+    'fp32' or 'bf16' (inference.inference_model, as the node: weights cast once), or of an
+    onnx_model.OnnxExport (backend onnxruntime, its own precision); a PreparedModel as it is."""
+    if isinstance(model, PreparedModel):
+        return model
+    shift = getattr(model, 'shift', None)  # checkpoint.load_checkpoint's
+    if not isinstance(model, onnx_model.OnnxExport):
+        model = inference_model(model, precision)
+    return PreparedModel(model, shift, precision)
+
+
 def score_batches(model, batches, precision, device='cpu', progress=None, prefetch=True):
     """Return the FrameScores of padded batches (read_batches, batch_frames).
 
-    model: a trained module (checkpoint.load_checkpoint's), precision 'fp32' or 'bf16'
-    (inference.inference_model, as the node: weights cast once); or an
-    onnx_model.OnnxExport (backend onnxruntime), which has its own precision. prefetch reads
-    the next batch on a worker thread while the model scores this one; without it, reading and
-    scoring take turns on one thread (a worker process of scoring_pool).
+    model: a trained module or an ONNX export, made ready here (prepare), or a PreparedModel.
+    prefetch reads the next batch on a worker thread while the model scores this one; without
+    it, reading and scoring take turns on one thread (a worker process of scoring_workers).
     """
-    shift_model = getattr(model, 'shift', None)  # checkpoint.load_checkpoint's
-    if not isinstance(model, onnx_model.OnnxExport):
-        model = inference_model(model, precision)
+    prepared = prepare(model, precision)
     parts = []
     for batch in _prefetch(batches) if prefetch else batches:
-        risk, members, horizons = _predict(model, batch, device)
+        risk, members, horizons = _predict(prepared.model, batch, device)
         parts.append(FrameScores(batch.stamp_ns, batch.n_agents, batch.collision_loss, risk,
-                                 members, _shift_scores(shift_model, batch), horizons))
+                                 members, _shift_scores(prepared.shift, batch), horizons))
         if progress is not None:
             progress.update(len(risk))
-    return FrameScores.concatenate(parts, model.cfg.n_members)
+    return FrameScores.concatenate(parts, prepared.cfg.n_members)
 
 
 def score_frames(model, path, batch_size=64, precision='fp32', device='cpu',

@@ -9,6 +9,7 @@ geometry is read and fused here too, with the brake policy (fused_scoring). A ba
 cut (several MCAP files, a truncated file, chunks out of time order, a few chunks only) is one
 part; a cut that bag_parts.stitch cannot undo exactly makes this process score the bag whole.
 """
+import functools
 import multiprocessing
 from pathlib import Path
 
@@ -31,9 +32,10 @@ class _Counter:
             self._value.value += n
 
 
-def _init_worker(model, counter):
+def _init_worker(model, precision, progress):
+    """A worker process's start: one core, the model made ready once (bag_scoring.prepare)."""
     torch.set_num_threads(1)  # one core each: the workers are the parallelism
-    _WORKER.update(model=model, progress=_Counter(counter))
+    _WORKER.update(model=bag_scoring.prepare(model, precision), progress=progress)
 
 
 def _score_part(path, chunk_range, batch_size, precision, device, allow_truncated):
@@ -45,43 +47,122 @@ def _score_part(path, chunk_range, batch_size, precision, device, allow_truncate
     return frames, report, leftovers
 
 
+def _score_task(task):
+    return _score_part(*task)
+
+
 def score_bags(model, paths, settings, batch_size=64, precision='fp32', device='cpu',
-               allow_truncated=False, progress=None, workers=1, geometry=None):
+               allow_truncated=False, progress=None, workers=1, geometry=None,
+               keep_going=False):
     """Score bags with the brake policy; return their BagScores (bag_scoring.score_bag's) in order.
 
-    workers > 1 (CPU only) forks that many processes; each bag is cut into `workers` parts.
+    workers: a number of processes (> 1, CPU only: forked), or a cluster.RayCluster (Ray tasks
+    of one CPU each); each bag is cut into that many parts (the cluster's CPU count).
     geometry: fused_scoring.GeometryInputs, or None (see bag_scoring.score_bag).
+    keep_going: a bag that fails with one of bag_scoring.BAG_ERRORS gets its error in its place
+    in the list, and the other bags still finish; without it the first such error is raised.
     """
     paths = [Path(p) for p in paths]
     kwargs = dict(batch_size=batch_size, precision=precision, device=device, geometry=geometry)
-    if workers <= 1 or torch.device(device).type != 'cpu':
-        return [bag_scoring.score_bag(model, p, settings, allow_truncated=allow_truncated,
-                                      progress=progress, **kwargs) for p in paths]
-    tasks = []  # (bag index, chunk range or None), the largest first
+    guard = functools.partial(_guard, keep_going)
+    cluster = None if isinstance(workers, int) else workers
+    if cluster is None and (workers <= 1 or torch.device(device).type != 'cpu'):
+        prepared = bag_scoring.prepare(model, precision)
+        return [guard(bag_scoring.score_bag, prepared, p, settings,
+                      allow_truncated=allow_truncated, progress=progress, **kwargs)
+                for p in paths]
+    n_parts = workers if cluster is None else cluster.cpus
+    results, tasks = [None] * len(paths), []  # tasks: (bytes, bag index, chunk range or None)
     for i, path in enumerate(paths):
-        ranges = bag_parts.chunk_ranges(path, workers) or [None]
+        ranges = guard(_parts, path, n_parts)
+        if isinstance(ranges, Exception):
+            results[i] = ranges
+            continue
         size = sum(f.stat().st_size for f in bag.read_info(path, True).mcap_paths)
         tasks += [(size / len(ranges), i, r) for r in ranges]
-    tasks.sort(key=lambda t: -t[0])
-    context = multiprocessing.get_context('fork')  # the workers inherit the loaded model
+    tasks.sort(key=lambda t: -t[0])  # the largest first
+    args = [(paths[i], r, batch_size, precision, device, allow_truncated) for _, i, r in tasks]
+    run = _pool_parts if cluster is None else _cluster_parts
+    scored = run(model, precision, args, workers, progress)
+    parts = {}
+    for (_, i, r), part in zip(tasks, scored):
+        parts[i, _key(r)] = part
+    prepared = bag_scoring.prepare(model, precision)
+    for i, path in enumerate(paths):
+        if results[i] is not None:
+            continue
+        mine = [v for _, v in sorted((k[1], v) for k, v in parts.items() if k[0] == i)]
+        error = next((v for v in mine if isinstance(v, Exception)), None)
+        if error is not None:
+            results[i] = guard(_raise, error)
+            continue
+        results[i] = guard(_join, prepared, path, mine, settings, kwargs, allow_truncated,
+                           progress)
+    return results
+
+
+def _parts(path, n_parts):
+    """Return a bag's chunk ranges (bag_parts.chunk_ranges) or [None]: the bag whole."""
+    bag.read_info(path, True)  # a bag that is no bag fails here, naming itself
+    return bag_parts.chunk_ranges(path, n_parts) or [None]
+
+
+def _guard(keep_going, fn, *args, **kwargs):
+    """Return fn(*args, **kwargs), or with keep_going the bag's error (BAG_ERRORS) it raised."""
+    try:
+        return fn(*args, **kwargs)
+    except bag_scoring.BAG_ERRORS as err:
+        if not keep_going:
+            raise
+        return err
+
+
+def _raise(error):
+    raise error
+
+
+def _pool_parts(model, precision, args, workers, progress):
+    """Return each part's (FrameScores, ReadReport, leftovers) or its bag's error, in order,
+    from forked worker processes."""
+    context = multiprocessing.get_context('fork')  # the workers inherit the ready model
     counter = context.Value('q', 0)
-    with context.Pool(workers, _init_worker, (model, counter)) as pool:
-        pending = [(i, r, pool.apply_async(_score_part, (paths[i], r, batch_size, precision,
-                                                         device, allow_truncated)))
-                   for _, i, r in tasks]
+    prepared = bag_scoring.prepare(model, precision)
+    with context.Pool(workers, _init_worker, (prepared, precision, _Counter(counter))) as pool:
+        pending = [pool.apply_async(_score_part, a) for a in args]
         shown = 0
-        for *_, job in pending:
+        for job in pending:
             while not job.ready():
                 job.wait(0.1)
-                shown = _show(progress, counter, shown)
-        parts = {(i, _key(r)): job.get() for i, r, job in pending}  # a worker's error rises
-        _show(progress, counter, shown)
-    results = []
-    for i, path in enumerate(paths):
-        mine = sorted((k[1], v) for k, v in parts.items() if k[0] == i)
-        results.append(_join(model, path, [v for _, v in mine], settings, kwargs,
-                             allow_truncated, progress))
-    return results
+                shown = _show(progress, counter.value, shown)
+        scored = [_outcome(job.get) for job in pending]
+        _show(progress, counter.value, shown)
+    return scored
+
+
+def _cluster_parts(model, precision, args, cluster, progress):
+    """_pool_parts on a Ray cluster: each worker process gets the trained model once and makes
+    it ready there (bag_scoring.prepare)."""
+    counter = cluster.counter()
+    shown = [0]
+
+    def tick():
+        shown[0] = _show(progress, counter.value(), shown[0])
+
+    scored = list(cluster.imap(_score_task, args, _init_worker, (model, precision, counter),
+                               errors='return', tick=tick))
+    tick()
+    for part in scored:
+        if isinstance(part, Exception) and not isinstance(part, bag_scoring.BAG_ERRORS):
+            raise part  # a fault of this program, not of a bag
+    return scored
+
+
+def _outcome(get):
+    """Return get(), or the bag error (BAG_ERRORS) it raised."""
+    try:
+        return get()
+    except bag_scoring.BAG_ERRORS as err:
+        return err
 
 
 def _key(chunk_range):
@@ -122,8 +203,8 @@ def _join(model, path, parts, settings, kwargs, allow_truncated, progress):
                                    settings, kwargs['geometry'], allow_truncated)
 
 
-def _show(progress, counter, shown):
+def _show(progress, value, shown):
     """Move the progress bar to the workers' frame count; return the count shown."""
-    if progress is not None and counter.value > shown:
-        progress.update(counter.value - shown)
-    return max(shown, counter.value)
+    if progress is not None and value > shown:
+        progress.update(value - shown)
+    return max(shown, value)

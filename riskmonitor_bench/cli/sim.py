@@ -5,6 +5,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from riskmonitor_ros.cli import args as argtypes
+from riskmonitor_ros.cli.common import add_ray_argument, workers_of
 from riskmonitor_bench import resources
 from riskmonitor_bench.sim import generate, perception_stats, pipeline, scenarios
 from riskmonitor_bench.sim.perception import (PerceptionConfig, perception_name,
@@ -78,6 +79,7 @@ def add_arguments(parser):
                      help="brake threshold; default: the checkpoint's")
     run.add_argument('--json', type=Path, default=None, help='write the summary as JSON')
     _common(run)
+    add_ray_argument(run, 'run the scenarios')
     gen = sub.add_parser('generate', formatter_class=FORMATTER, help='write a token bag',
                          description='Write a token bag of closed-loop runs (no brake): tokens, '
                                      'collision loss, waypoints, predictions, boxes, metadata.')
@@ -85,6 +87,7 @@ def add_arguments(parser):
     _scenario_args(gen, 60)
     gen.add_argument('--overwrite', action='store_true', help='replace an existing bag')
     _common(gen)
+    add_ray_argument(gen, 'run the scenarios (the bag holds the same tensors as a local run)')
     tp = sub.add_parser('train-planner', formatter_class=FORMATTER,
                         help='collect expert runs and train the planner',
                         description='Collect expert runs on the nominal train and val '
@@ -156,7 +159,7 @@ def _print_summary(summary):
 
 def _run(args):
     specs = generate.run_specs(args.split, args.set_name, args.runs, args.seed)
-    results = generate.imap_runs(specs, _planner(args), args.workers, _perception(args),
+    results = generate.imap_runs(specs, _planner(args), workers_of(args), _perception(args),
                                  brake_checkpoint=args.brake_checkpoint,
                                  threshold=args.threshold)
     runs = [meta for meta, _ in tqdm(results, total=len(specs), unit='run',
@@ -211,7 +214,7 @@ def main(args):
         if args.out.exists() and not args.overwrite:
             raise FileExistsError(f'{args.out} exists; pass --overwrite to replace it')
         summary = generate.generate_bag(args.out, args.split, args.set_name, args.runs,
-                                        _planner(args), args.seed, args.workers,
+                                        _planner(args), args.seed, workers_of(args),
                                         args.overwrite, not args.quiet, _perception(args))
         print(f'wrote {args.out}: {summary["frames_per_s"]:.1f} frames/s')
         _print_summary(summary)

@@ -127,13 +127,17 @@ def imap_runs(specs, planner_path, workers, perception=None, controller=None,
 
 
 def imap_pool(fn, items, workers, initializer, initargs):
-    """Yield fn(item) for every item, in order, from `workers` worker processes.
+    """Yield fn(item) for every item, in order, from `workers` worker processes (a number, or a
+    riskmonitor_ros.cluster.RayCluster, whose tasks run the same calls).
 
     Each process runs initializer(*initargs) first; with workers <= 1 this process does, and
     its torch thread count is restored afterwards (initializers set one thread per worker).
     An error of fn or of the initializer is raised here; a worker that dies (killed, crashed,
     or stopped while it started) raises BrokenProcessPool instead of hanging.
     """
+    if not isinstance(workers, int):  # a cluster.RayCluster: the same calls, as Ray tasks
+        yield from workers.imap(fn, items, initializer, initargs)
+        return
     if workers <= 1:
         previous = torch.get_num_threads()
         initializer(*initargs)

@@ -3,7 +3,7 @@ import sys
 
 from tqdm import tqdm
 
-from riskmonitor_ros import bag, dataset
+from riskmonitor_ros import bag, cluster, dataset
 from riskmonitor_ros.brake import SEQUENCE_GAP_S
 
 
@@ -21,6 +21,24 @@ def load_bags(paths, d=None, n_modes=None, sequence_gap_s=SEQUENCE_GAP_S, bf16=F
     for path, report in zip(paths, reports):
         warn_read_report(path, report)
     return data
+
+
+def add_ray_argument(parser, work):
+    """Declare --ray [ADDRESS]: `work` runs as tasks on a Ray cluster (cluster.RayCluster)."""
+    parser.add_argument(
+        '--ray', nargs='?', const=cluster.AUTO, default=None, metavar='ADDRESS',
+        help=f'{work} on a Ray cluster (the cluster extra) instead of local worker processes, '
+             "one CPU a task. ADDRESS: a cluster's (ray://head:10001, head:6379), or auto (the "
+             "default): RAY_ADDRESS's, else the latest `ray start` on this machine's, else a new "
+             'one here. Files are read by their paths on every node (docs/scale.md). Put it '
+             'after the positional arguments')
+
+
+def workers_of(args):
+    """Return the workers of a verb with --ray and --workers: a RayCluster, or a count."""
+    if getattr(args, 'ray', None) is not None:
+        return cluster.RayCluster(args.ray)
+    return args.workers
 
 
 # glibc's mallopt parameters (malloc.h)

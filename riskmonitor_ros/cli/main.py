@@ -11,6 +11,7 @@ import sys
 
 from riskmonitor_ros.bag import BagError
 from riskmonitor_ros.checkpoint import CheckpointError
+from riskmonitor_ros.cluster import ClusterError
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.cli import demo as demo_verb
 from riskmonitor_ros.cli import eval as eval_verb
@@ -38,7 +39,7 @@ VERBS = {
 VERB_GROUP = 'riskmonitor.verbs'
 
 # Errors of the user's input: one clear line and a non-zero exit, no traceback.
-USER_ERRORS = (BagError, CheckpointError, TokenContractError, FileExistsError,
+USER_ERRORS = (BagError, CheckpointError, ClusterError, TokenContractError, FileExistsError,
                FileNotFoundError, MissingExtraError, RecipeError, ThresholdError)
 
 

@@ -16,7 +16,8 @@ from riskmonitor_ros.score_report import bag_names, format_inputs, format_table,
 from riskmonitor_ros.brake import BrakeSettings, with_threshold
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.allocator import keep_freed_memory
-from riskmonitor_ros.cli.common import add_truncated_argument, warn_read_report
+from riskmonitor_ros.cli.common import (add_ray_argument, add_truncated_argument,
+                                        warn_read_report, workers_of)
 from riskmonitor_ros.extras import missing_extra
 
 HELP = ('Score token bags offline: per-frame risk and brake decisions (CSV), a summary with '
@@ -28,8 +29,10 @@ def add_arguments(parser):
     parser.add_argument('checkpoint', type=argtypes.existing_path, metavar='CKPT',
                         help='checkpoint written by riskmonitor train, or its ONNX export '
                              '(riskmonitor export; --backend onnxruntime)')
-    parser.add_argument('bags', nargs='+', type=argtypes.existing_path, metavar='BAG',
-                        help='token bags, labelled (with /planner/collision_loss) or not')
+    parser.add_argument('bags', nargs='+', metavar='BAG',
+                        help='token bags, labelled (with /planner/collision_loss) or not: a bag '
+                             '(directory or .mcap file), a directory tree of bags, or a quoted '
+                             "glob ('drives/2026-*/**')")
     parser.add_argument('--out', type=Path, default=Path('riskmonitor_score'), metavar='DIR',
                         help='directory for frames.csv, summary.json and the plots')
     brake = parser.add_argument_group(
@@ -84,6 +87,7 @@ def add_arguments(parser):
     parser.add_argument('--workers', type=int, default=0, metavar='N',
                         help='worker processes, one core each, that read and score parts of '
                              'the bags; 0 = one per core; 1 = this process alone (CPU only)')
+    add_ray_argument(parser, 'score, the bags cut in parts,')
     parser.add_argument('--device', default='cpu', help='torch device, e.g. cpu or cuda')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     add_truncated_argument(parser)
@@ -91,6 +95,7 @@ def add_arguments(parser):
 
 def main(args):
     """Run the verb; return the exit code."""
+    args.bags = [b for spec in args.bags for b in bag.find_bags(spec)]
     if args.backend == 'torch':
         if is_onnx(args.checkpoint):
             raise checkpoint.CheckpointError(f'{args.checkpoint}: an ONNX export runs under '
@@ -124,19 +129,26 @@ def main(args):
     # One core reads and decompresses the bag while the others run the model.
     torch.set_num_threads(args.threads or max(1, (os.cpu_count() or 2) - 1))
     keep_freed_memory()
-    total = sum(bag.read_info(p, True).message_counts.get(bag.PLAN_TOKEN_TOPIC, 0)
-                for p in args.bags)
-    workers = args.workers or (os.cpu_count() or 1)
+    total = sum(_frames_in(p) for p in args.bags)
+    workers = workers_of(args) or (os.cpu_count() or 1)
     started = time.monotonic()
-    with tqdm(total=total, desc='score', unit='frame', disable=args.quiet,
-              leave=False) as progress:
-        results = scoring_workers.score_bags(
+    with tqdm(total=total, desc=f'score {len(args.bags)} bag(s)', unit='frame',
+              disable=args.quiet, leave=False) as progress:
+        outcomes = scoring_workers.score_bags(
             model, args.bags, settings, args.batch_size,
             precision if args.backend == 'torch' else 'fp32', args.device,
-            args.allow_truncated, progress, workers, geometry)
-    for path, result in zip(args.bags, results):
-        warn_read_report(path, result.report)
+            args.allow_truncated, progress, workers, geometry, keep_going=True)
     elapsed_s = time.monotonic() - started
+    # A bag that failed is one line here, and the others are scored (summary.json: failed).
+    failed = [{'bag': str(p), 'error': str(r)} for p, r in zip(args.bags, outcomes)
+              if isinstance(r, Exception)]
+    for failure in failed:
+        print(f'riskmonitor score: error: {failure["error"]}', file=sys.stderr)
+    results = [r for r in outcomes if not isinstance(r, Exception)]
+    if not results:
+        return 1
+    for result in results:
+        warn_read_report(result.path, result.report)
     args.out.mkdir(parents=True, exist_ok=True)
     names = bag_names(results)
     bag_scoring.write_csv(results, args.out / 'frames.csv',
@@ -148,7 +160,8 @@ def main(args):
         brake={**asdict(settings), 'threshold_from': args.threshold_mode
                if args.threshold is None else '--threshold'},
         calibrated=record.calibration is not None,
-        backend=args.backend, precision=precision, seconds=elapsed_s)
+        backend=args.backend, precision=precision, seconds=elapsed_s, failed=failed,
+        ray=None if args.ray is None else workers.describe())
     if geometry is not None:
         summary['geometry'] = {'inputs': args.geometry, 'fused_threshold': geometry.threshold}
     if args.bag_out:
@@ -175,7 +188,20 @@ def main(args):
         print(format_inputs(summary, names, geometry.threshold, args.geometry))
     print(f'wrote {args.out}/: frames.csv, summary.json, {len(summary["plots"])} plots'
           + (f', {len(results)} bag(s) *_scores' if args.bag_out else ''))
+    if failed:
+        print(f'{len(failed)} of {len(args.bags)} bag(s) failed (the errors above; '
+              'summary.json: failed)')
+        return 1
     return 0
+
+
+def _frames_in(path):
+    """Return the plan tokens a bag's summary counts (the progress bar's total), 0 for a bag
+    that cannot be read: its scoring says why."""
+    try:
+        return bag.read_info(path, True).message_counts.get(bag.PLAN_TOKEN_TOPIC, 0)
+    except bag_scoring.BAG_ERRORS:
+        return 0
 
 
 def _geometry_inputs(args, record, n_modes):

@@ -114,3 +114,21 @@ def test_no_import_from_a_lower_layer_to_a_higher_one(graph):
                     if layer(t) > layer(m) and not (layer(m) == 3 and layer(t) == 1))
     # The bench CLI may use the vehicle CLI's argument helpers (layer 3 -> 1 is downward).
     assert upward == []
+
+
+def third_party_importers(package):
+    """Return the project modules that import `package` (anywhere in the module)."""
+    found = set()
+    for name, path in modules().items():
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module] if isinstance(node, ast.ImportFrom) and node.module else [])
+            if any(n == package or n.startswith(package + '.') for n in names):
+                found.add(name)
+    return found
+
+
+def test_only_the_cluster_module_imports_ray():
+    # Ray is the optional cluster extra: one module speaks to it, and only when asked to.
+    assert third_party_importers('ray') == {'riskmonitor_ros.cluster'}
+    assert third_party_importers('onnxruntime') == {'riskmonitor_ros.onnx_model'}

@@ -9,7 +9,8 @@ ROOT = Path(__file__).resolve().parents[2]
 ROSDEP_PYTHON = {'numpy': 'python3-numpy', 'yaml': 'python3-yaml', 'tqdm': 'python3-tqdm',
                  'matplotlib': 'python3-matplotlib'}
 PIP_ONLY = {'torch', 'mcap', 'mcap_ros2', 'safetensors',
-            'onnx', 'onnxruntime', 'onnxscript'}  # the last three optional: the onnx extra
+            'onnx', 'onnxruntime', 'onnxscript',  # optional: the onnx extra
+            'ray'}  # optional: the cluster extra
 # Imported by a dependency rather than by our code: mcap reads zstd chunks through zstandard.
 INDIRECT = {'python3-zstandard'}
 
