@@ -360,26 +360,35 @@ def find_bags(spec):
         matches = sorted(glob.glob(str(spec), recursive=True))
         if not matches:
             raise BagError(f'{spec}: matches no file or directory')
-        found = [b for m in matches if Path(m).is_dir() or m.endswith('.mcap')
-                 for b in find_bags(m)]
+        found = [b for m in matches for b in _bags_in(Path(m))]
         if not found:
             raise BagError(f'{spec}: matches no bag (a directory with metadata.yaml or .mcap '
                            'files, or an .mcap file)')
         return list(dict.fromkeys(found))  # a bag under two matches, once
     path = Path(spec)
-    if path.is_file() or (path.is_dir() and _is_bag_dir(path)):
+    if path.is_file():
         return [path]
     if not path.is_dir():
         raise BagError(f'{path}: no such bag directory or MCAP file')
+    found = _bags_in(path)
+    if not found:
+        raise BagError(f'{path}: no bag under it (a directory with metadata.yaml or .mcap '
+                       'files)')
+    return found
+
+
+def _bags_in(path):
+    """Return the bags at or under a path, in path order (an .mcap file, a bag, a tree)."""
+    if path.is_file():
+        return [path] if path.suffix == '.mcap' else []
+    if _is_bag_dir(path):
+        return [path]
     found = []
     for root, dirs, _ in os.walk(path):
         dirs.sort()
         bags = [d for d in dirs if _is_bag_dir(Path(root, d))]
         found += [Path(root, d) for d in bags]
         dirs[:] = [d for d in dirs if d not in bags]  # a bag's own subdirectories are its
-    if not found:
-        raise BagError(f'{path}: no bag under it (a directory with metadata.yaml or .mcap '
-                       'files)')
     return sorted(found)
 
 

@@ -83,7 +83,8 @@ def score_bags(model, paths, settings, batch_size=64, precision='fp32', device='
     tasks.sort(key=lambda t: -t[0])  # the largest first
     args = [(paths[i], r, batch_size, precision, device, allow_truncated) for _, i, r in tasks]
     run = _pool_parts if cluster is None else _cluster_parts
-    scored = run(model, precision, args, workers, progress)
+    bags_done = _BagsDone(progress, [i for _, i, _ in tasks], len(paths))
+    scored = run(model, precision, args, workers, progress, bags_done)
     parts = {}
     for (_, i, r), part in zip(tasks, scored):
         parts[i, _key(r)] = part
@@ -121,7 +122,24 @@ def _raise(error):
     raise error
 
 
-def _pool_parts(model, precision, args, workers, progress):
+class _BagsDone:
+    """The bags whose parts have all been scored, as the progress bar's postfix."""
+
+    def __init__(self, progress, bag_of_part, n_bags):
+        self._progress, self._bag_of_part = progress, bag_of_part
+        self._left = np.bincount(bag_of_part, minlength=n_bags)
+        self._done, self._n_bags = n_bags - np.count_nonzero(self._left), n_bags
+
+    def part_done(self, k):
+        """Count part k (in task order) as scored."""
+        i = self._bag_of_part[k]
+        self._left[i] -= 1
+        self._done += int(self._left[i] == 0)
+        if self._progress is not None and hasattr(self._progress, 'set_postfix_str'):
+            self._progress.set_postfix_str(f'{self._done}/{self._n_bags} bags', refresh=False)
+
+
+def _pool_parts(model, precision, args, workers, progress, bags_done):
     """Return each part's (FrameScores, ReadReport, leftovers) or its bag's error, in order,
     from forked worker processes."""
     context = multiprocessing.get_context('fork')  # the workers inherit the ready model
@@ -130,16 +148,17 @@ def _pool_parts(model, precision, args, workers, progress):
     with context.Pool(workers, _init_worker, (prepared, precision, _Counter(counter))) as pool:
         pending = [pool.apply_async(_score_part, a) for a in args]
         shown = 0
-        for job in pending:
+        for k, job in enumerate(pending):
             while not job.ready():
                 job.wait(0.1)
                 shown = _show(progress, counter.value, shown)
+            bags_done.part_done(k)
         scored = [_outcome(job.get) for job in pending]
         _show(progress, counter.value, shown)
     return scored
 
 
-def _cluster_parts(model, precision, args, cluster, progress):
+def _cluster_parts(model, precision, args, cluster, progress, bags_done):
     """_pool_parts on a Ray cluster: each worker process gets the trained model once and makes
     it ready there (bag_scoring.prepare)."""
     counter = cluster.counter()
@@ -148,8 +167,11 @@ def _cluster_parts(model, precision, args, cluster, progress):
     def tick():
         shown[0] = _show(progress, counter.value(), shown[0])
 
-    scored = list(cluster.imap(_score_task, args, _init_worker, (model, precision, counter),
-                               errors='return', tick=tick))
+    scored = []
+    for part in cluster.imap(_score_task, args, _init_worker, (model, precision, counter),
+                             errors='return', tick=tick):
+        bags_done.part_done(len(scored))
+        scored.append(part)
     tick()
     for part in scored:
         if isinstance(part, Exception) and not isinstance(part, bag_scoring.BAG_ERRORS):

@@ -272,13 +272,25 @@ def test_worker_processes_give_the_one_process_results_in_bag_order(files, tmp_p
     assert progress.n == sum(r.risk.size for r in one)
 
 
-def test_a_bad_bag_in_a_worker_is_one_line_naming_it(files, tmp_path, capsys):
+@pytest.mark.parametrize('workers', ['1', '2'])
+def test_a_bad_bag_is_one_line_naming_it_and_the_others_finish(files, tmp_path, capsys,
+                                                                workers):
     garbage = tmp_path / 'garbage.mcap'
     garbage.write_bytes(b'not an mcap file at all' * 100)
-    assert main(['score', str(files / 'rm.safetensors'), str(files / 'drives'), str(garbage),
-                 '--out', str(tmp_path / 'o'), '--workers', '2', '--quiet']) == 1
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and 'garbage.mcap' in err[0], err
+    d16 = tmp_path / 'd16'  # readable, but its tokens do not fit the checkpoint (in a worker)
+    synthetic.write_bag(d16, synthetic.SyntheticSpec(d=16, sequences=1, frames_per_sequence=2))
+    out = tmp_path / 'o'
+    assert main(['score', str(files / 'rm.safetensors'), str(garbage), str(files / 'drives'),
+                 str(d16), '--out', str(out), '--workers', workers, '--no-plots',
+                 '--quiet']) == 1
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 2 and 'garbage.mcap' in err[0] and 'd16' in err[1], err
+    assert '2 of 3 bag(s) failed' in captured.out
+    assert len(_rows(out / 'frames.csv')) == 96  # the good bag's frames, all of them
+    summary = json.loads((out / 'summary.json').read_text())
+    assert [f['bag'] for f in summary['failed']] == [str(garbage), str(d16)]
+    assert summary['all']['frames'] == 96
 
 
 def test_score_gives_each_frame_its_shift_score(tmp_path):

@@ -464,3 +464,34 @@ def test_writer_guards(tmp_path, frames):
     with pytest.raises(BagError, match='closed'):
         writer.write_array(PLAN_TOKEN_TOPIC, frames[0][1][PLAN_TOKEN_TOPIC], T0)
     assert bag.read_info(tmp_path / 'typed').message_counts == {PLAN_TOKEN_TOPIC: 1}
+
+
+def _tiny_bag(path):
+    with BagWriter(path) as writer:
+        writer.write_frame(1, {PLAN_TOKEN_TOPIC: np.zeros((1, 4), np.float32)})
+    return path
+
+
+def test_find_bags_takes_a_bag_a_tree_or_a_glob(tmp_path):
+    a = _tiny_bag(tmp_path / 'fleet' / 'day1' / 'drive_a')
+    b = _tiny_bag(tmp_path / 'fleet' / 'day2' / 'drive_b')
+    c = _tiny_bag(tmp_path / 'fleet' / 'drive_c')
+    loose = tmp_path / 'fleet' / 'day2' / 'loose' / 'x.mcap'  # a folder of MCAP files: a bag
+    loose.parent.mkdir()
+    loose.write_bytes((b / 'drive_b_0.mcap').read_bytes())
+    (tmp_path / 'fleet' / 'empty').mkdir()
+    assert bag.find_bags(a) == [a]
+    assert bag.find_bags(a / 'drive_a_0.mcap') == [a / 'drive_a_0.mcap']
+    assert bag.find_bags(tmp_path / 'fleet') == [a, b, loose.parent, c]  # in path order
+    assert bag.find_bags(f'{tmp_path}/fleet/day*/drive_*') == [a, b]
+    assert bag.find_bags(f'{tmp_path}/fleet/**/drive_[ab]_0.mcap') == [
+        a / 'drive_a_0.mcap', b / 'drive_b_0.mcap']
+    assert bag.find_bags(f'{tmp_path}/fleet/*') == [a, b, loose.parent, c]  # once each
+    with pytest.raises(BagError, match='empty: no bag under it'):
+        bag.find_bags(tmp_path / 'fleet' / 'empty')
+    with pytest.raises(BagError, match='matches no file'):
+        bag.find_bags(f'{tmp_path}/fleet/day9*')
+    with pytest.raises(BagError, match='matches no bag'):
+        bag.find_bags(f'{tmp_path}/fleet/emp*')
+    with pytest.raises(BagError, match='no such bag'):
+        bag.find_bags(tmp_path / 'nowhere')
