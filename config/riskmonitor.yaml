@@ -21,5 +21,11 @@ riskmonitor:
     max_agents: 1000          # refuse motion tokens of more agents
     qos_reliability: reliable # reliable | best_effort
     qos_depth: 10
+    brake_qos_durability: transient_local  # ~/brake, ~/warning: a late subscriber gets the current command
+    brake_qos_reliability: reliable
+    brake_qos_depth: 1
+    expected_rate_hz: 0.0     # the planner's frame rate; > 0: /diagnostics WARNs outside rate_tolerance
+    rate_tolerance: 0.1
+    rate_window_s: 5.0
     geometry_inputs: auto     # fused checkpoints: auto (tokens alone where geometry is missing) | required | off
     geometry_wait_s: 0.1      # a token frame waits this long for the planner's geometry

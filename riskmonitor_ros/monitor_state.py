@@ -21,6 +21,8 @@ class MonitorState:
         self.last_shifted_s = None
         self._last_scored_s = now_s  # staleness is measured from start until a first frame
         self._latency_ms = deque(maxlen=latency_window)
+        self._started_s = now_s
+        self._plan_arrivals = deque()  # steady times of the planner's plan-token messages
 
     def on_scored(self, now_s, latency_ms, shifted=False):
         """Record a scored frame; `shifted`: its tokens are unlike the training frames."""
@@ -31,6 +33,22 @@ class MonitorState:
         self._last_scored_s = now_s
         self._latency_ms.append(latency_ms)
         self.stale = False
+
+    def on_plan_message(self, now_s, window_s):
+        """Record a plan-token message from the planner (valid or not), for its frame rate;
+        times older than window_s are let go."""
+        self._plan_arrivals.append(now_s)
+        while self._plan_arrivals[0] < now_s - window_s:
+            self._plan_arrivals.popleft()
+
+    def frame_rate(self, now_s, window_s):
+        """Return the planner's plan-token messages per second over the last window_s (over
+        the time since start while that is shorter), as diagnostic_updater's FrequencyStatus
+        counts events over its window."""
+        while self._plan_arrivals and self._plan_arrivals[0] < now_s - window_s:
+            self._plan_arrivals.popleft()
+        span = min(window_s, now_s - self._started_s)
+        return len(self._plan_arrivals) / span if span > 0 else 0.0
 
     def on_rejected(self, reason, now_s):
         """Record a refused message."""

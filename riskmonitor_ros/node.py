@@ -15,7 +15,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image
 from std_msgs.msg import Bool, Float32
 from std_srvs.srv import SetBool
@@ -30,6 +30,10 @@ from riskmonitor_ros.frame_scorer import RiskScorer
 from riskmonitor_ros import status as status_msgs
 
 RCLError = rclpy_implementation.RCLError  # as rclpy's own modules name it
+RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
+               'best_effort': ReliabilityPolicy.BEST_EFFORT}
+DURABILITY = {'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
+              'volatile': DurabilityPolicy.VOLATILE}
 
 
 class RiskMonitorNode(Node):
@@ -54,9 +58,8 @@ class RiskMonitorNode(Node):
             expiry_s=params.unmatched_expiry_s)
         self.state = MonitorState(self.scorer.n_members, time.monotonic())
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        qos = QoSProfile(depth=params.qos_depth, reliability=(
-            ReliabilityPolicy.BEST_EFFORT if params.qos_reliability == 'best_effort'
-            else ReliabilityPolicy.RELIABLE))
+        qos = QoSProfile(depth=params.qos_depth,
+                         reliability=RELIABILITY[params.qos_reliability])
         self.create_subscription(Image, 'plan_token', lambda m: self._on_token(PLAN, m), qos)
         self.create_subscription(Image, 'motion_tokens', lambda m: self._on_token(MOTION, m),
                                  qos)
@@ -67,8 +70,15 @@ class RiskMonitorNode(Node):
         # a fused checkpoint next to a stack without those topics adds no latency.
         self.geometry_published = self._geometry_publishers()
         self.risk_pub = self.create_publisher(Float32, '~/risk', qos)
-        self.brake_pub = self.create_publisher(Bool, '~/brake', qos)
-        self.warning_pub = self.create_publisher(Bool, '~/warning', qos)
+        safety = QoSProfile(
+            depth=params.brake_qos_depth, history=HistoryPolicy.KEEP_LAST,
+            reliability=RELIABILITY[params.brake_qos_reliability],
+            durability=DURABILITY[params.brake_qos_durability])
+        self.brake_pub = self.create_publisher(Bool, '~/brake', safety)
+        self.warning_pub = self.create_publisher(Bool, '~/warning', safety)
+        self.rate_check = (status_msgs.RateCheck(params.expected_rate_hz, params.rate_tolerance,
+                                                 params.rate_window_s)
+                           if params.expected_rate_hz > 0 else None)
         self.horizons_pub = (self.create_publisher(Image, '~/risk_horizons', qos) if horizons
                              else None)
         self.status_pub = self.create_publisher(DiagnosticArray, '~/status', qos)
@@ -102,6 +112,8 @@ class RiskMonitorNode(Node):
         now = time.monotonic()
         if not self.state.enabled:
             return
+        if kind == PLAN and self.rate_check is not None:
+            self.state.on_plan_message(now, self.rate_check.window_s)
         try:
             payload = self._validate(kind, msg)
         except tokens.TokenContractError as err:
@@ -237,7 +249,7 @@ class RiskMonitorNode(Node):
         self.state.expired = self.pairer.counters
         self.diag_pub.publish(status_msgs.aggregate_status(
             self.get_name(), self.get_clock().now().nanoseconds, self.state, self.p.timeout_s,
-            time.monotonic()))
+            time.monotonic(), rate=self.rate_check))
 
     def _on_enable(self, request, response):
         now = time.monotonic()

@@ -10,6 +10,11 @@ FAULT_ACTIONS = {
     'on_stale': ('brake', 'hold', 'release'),
     'on_invalid': ('brake', 'ignore'),
 }
+QOS_CHOICES = {
+    'qos_reliability': ('reliable', 'best_effort'),
+    'brake_qos_reliability': ('reliable', 'best_effort'),
+    'brake_qos_durability': ('transient_local', 'volatile'),
+}
 # Parameters that may change while the node runs; the others are read-only.
 RUNTIME = ('threshold', 'warning_threshold', 'hysteresis', 'engage_frames', 'min_hold_s',
            'sequence_gap_s', 'timeout_s', 'on_stale', 'on_invalid')
@@ -126,6 +131,24 @@ def declare_parameters(node, load_scorer):
     declare('qos_reliability', 'reliable', _text('reliable or best_effort (inputs and outputs)',
                                                  True))
     declare('qos_depth', 10, _int('QoS history depth', 1, 1000, True))
+    # The safety topics as Autoware's vehicle_cmd_gate publishes its emergency command: a
+    # controller that subscribes late (transient_local) still gets the current command.
+    declare('brake_qos_durability', 'transient_local', _text(
+        '~/brake and ~/warning: transient_local (a subscriber that joins late, with '
+        'transient_local, receives the current command) or volatile', True))
+    declare('brake_qos_reliability', 'reliable', _text(
+        '~/brake and ~/warning: reliable or best_effort', True))
+    declare('brake_qos_depth', 1, _int('~/brake and ~/warning: history depth (keep last)', 1,
+                                       1000, True))
+    declare('expected_rate_hz', 0.0, _float(
+        "the planner's frame rate (plan-token messages per second): /diagnostics reports the "
+        'measured rate and WARNs outside rate_tolerance of it; 0 = not checked', 0.0, 10000.0,
+        True))
+    declare('rate_tolerance', 0.1, _float(
+        'allowed relative deviation from expected_rate_hz (diagnostic_updater\'s default)',
+        0.0, 10.0, True))
+    declare('rate_window_s', 5.0, _float('window of the measured frame rate, seconds', 0.1,
+                                         600.0, True))
     fusion = scorer.record.fusion
     declare('geometry_inputs', 'auto', _text(
         "the planner's plan_waypoints, agent_trajectories, mode_scores and agent_boxes topics, "
@@ -149,9 +172,10 @@ def declare_parameters(node, load_scorer):
         if getattr(p, name) not in allowed:
             raise ValueError(f'parameter {name} must be one of {allowed}, got '
                              f'{getattr(p, name)!r}')
-    if p.qos_reliability not in ('reliable', 'best_effort'):
-        raise ValueError(f'parameter qos_reliability must be reliable or best_effort, got '
-                         f'{p.qos_reliability!r}')
+    for name, allowed in QOS_CHOICES.items():
+        if getattr(p, name) not in allowed:
+            raise ValueError(f'parameter {name} must be one of {allowed}, got '
+                             f'{getattr(p, name)!r}')
     p.brake_settings()  # raises ValueError on an inconsistent combination
     p.warning_settings()
     horizons = scorer.horizons_s

@@ -1,7 +1,22 @@
 """diagnostic_msgs messages of the node: per-frame status, fault status, aggregated health."""
+from dataclasses import dataclass
+
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from riskmonitor_ros import tokens
+
+
+@dataclass(frozen=True)
+class RateCheck:
+    """The planner's expected frame rate: within expected_hz * (1 -/+ tolerance) is OK."""
+
+    expected_hz: float
+    tolerance: float = 0.1  # diagnostic_updater's FrequencyStatusParam default
+    window_s: float = 5.0  # its window of 5 updates at 1 Hz
+
+    def holds(self, measured_hz):
+        return (self.expected_hz * (1 - self.tolerance) <= measured_hz
+                <= self.expected_hz * (1 + self.tolerance))
 
 
 def _array(stamp_ns, status):
@@ -51,8 +66,14 @@ def fault_status(node_name, stamp_ns, fault, message, brake, threshold):
     return _array(stamp_ns, _status(f'{node_name}: frame', level, message, values))
 
 
-def aggregate_status(node_name, stamp_ns, state, timeout_s, now_s, invalid_window_s=1.0):
-    """Return the 1 Hz /diagnostics message with the monitor's level and counters."""
+def aggregate_status(node_name, stamp_ns, state, timeout_s, now_s, invalid_window_s=1.0,
+                     rate=None):
+    """Return the 1 Hz /diagnostics message with the monitor's level and counters.
+
+    rate: a RateCheck, or None: the planner's frame rate is reported and, outside its
+    tolerance, WARN (unless a worse level holds), as diagnostic_updater's FrequencyStatus.
+    """
+    measured = None if rate is None else state.frame_rate(now_s, rate.window_s)
     if not state.enabled:
         level, message = DiagnosticStatus.WARN, 'disabled'
     elif state.is_stale(now_s, timeout_s):
@@ -61,6 +82,10 @@ def aggregate_status(node_name, stamp_ns, state, timeout_s, now_s, invalid_windo
         level, message = DiagnosticStatus.ERROR, 'invalid input messages'
     elif state.shifted_recently(now_s, invalid_window_s):
         level, message = DiagnosticStatus.WARN, 'input shift: tokens unlike the training frames'
+    elif rate is not None and not rate.holds(measured):
+        level = DiagnosticStatus.WARN
+        message = (f'planner frame rate {measured:.1f} Hz, expected {rate.expected_hz:g} Hz '
+                   f'+/- {100 * rate.tolerance:g} %')
     else:
         level, message = DiagnosticStatus.OK, 'ok'
     p50, p99 = state.latency_percentiles()
@@ -72,4 +97,7 @@ def aggregate_status(node_name, stamp_ns, state, timeout_s, now_s, invalid_windo
     values += [(f'rejected_{reason}', state.rejected[reason]) for reason in tokens.REASONS]
     values += [('latency_p50_ms', f'{p50:.3f}'), ('latency_p99_ms', f'{p99:.3f}'),
                ('enabled', str(state.enabled).lower())]
+    if rate is not None:
+        values += [('frame_rate_hz', f'{measured:.3f}'),
+                   ('expected_rate_hz', f'{rate.expected_hz:g}')]
     return _array(stamp_ns, _status(f'{node_name}: monitor', level, message, values))

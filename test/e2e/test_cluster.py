@@ -61,8 +61,8 @@ def test_score_on_the_cluster_gives_the_local_outputs(address, tmp_path):
     for x, y in zip(a, b):
         assert {k: v for k, v in x.items() if k not in risky} == {
             k: v for k, v in y.items() if k not in risky}  # stamps, labels, brakes, ...
-        assert [float(x[k]) for k in risky] == pytest.approx([float(y[k]) for k in risky],
-                                                            abs=1e-6)
+        expected = [float(y[k]) for k in risky]
+        assert [float(x[k]) for k in risky] == pytest.approx(expected, abs=1e-6)
     summaries = [json.loads((tmp_path / d / 'summary.json').read_text()) for d in ('local', 'ray')]
     assert summaries[1]['ray'] == {'address': address, 'cpus': 2}
     assert summaries[0]['ray'] is None and summaries[0]['failed'] == summaries[1]['failed'] == []

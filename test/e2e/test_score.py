@@ -274,7 +274,7 @@ def test_worker_processes_give_the_one_process_results_in_bag_order(files, tmp_p
 
 @pytest.mark.parametrize('workers', ['1', '2'])
 def test_a_bad_bag_is_one_line_naming_it_and_the_others_finish(files, tmp_path, capsys,
-                                                                workers):
+                                                               workers):
     garbage = tmp_path / 'garbage.mcap'
     garbage.write_bytes(b'not an mcap file at all' * 100)
     d16 = tmp_path / 'd16'  # readable, but its tokens do not fit the checkpoint (in a worker)

@@ -15,7 +15,7 @@ import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_harness import (Client, controlled_checkpoint, D, diagnostic_values, motion_tokens,
                          MOTION_TOPIC, N_MODES, next_domain_id, PLAN_TOPIC, plan_token,
                          publish_frame, riskmonitor_checkpoint, ros_env, stamp, start_node)
@@ -638,9 +638,11 @@ def test_best_effort_qos_on_the_node_inputs_and_outputs(rig_factory):
         return {t: [i.qos_profile.reliability for i in infos if i.node_name == 'riskmonitor']
                 for t, infos in found.items()}
     assert rig.client.spin_until(lambda: all(reliability().values()), 10), reliability()
-    best_effort = ReliabilityPolicy.BEST_EFFORT
+    best_effort, reliable = ReliabilityPolicy.BEST_EFFORT, ReliabilityPolicy.RELIABLE
+    # The brake keeps its own QoS (brake_qos_*), reliable by default; a best-effort
+    # subscription matches it too.
     assert reliability() == {**{t: [best_effort] for t in [*outputs, PLAN_TOPIC, MOTION_TOPIC]},
-                             '/diagnostics': [ReliabilityPolicy.RELIABLE]}
+                             f'{NODE}/brake': [reliable], '/diagnostics': [reliable]}
     qos = QoSProfile(depth=10, reliability=best_effort)
     for topic, msg_type in outputs.items():
         rig.client.record(msg_type, topic, qos)  # into rig.risk, rig.brake, rig.status
@@ -836,3 +838,51 @@ def test_brake_horizon_the_checkpoint_lacks_is_one_clear_error(tmp_path):
     assert 'brake_horizon_s = 1.0: the checkpoint has no time-to-collision horizons' in \
         result.stderr
     assert 'Traceback' not in result.stderr
+
+
+@pytest.mark.parametrize('durability', ['transient_local', 'volatile'])
+def test_a_late_subscriber_gets_the_current_brake_command(rig_factory, durability):
+    # Autoware's vehicle_cmd_gate convention, the default: a controller that subscribes after
+    # the last command still receives it (transient_local, keep last 1); volatile does not.
+    rig = rig_factory(timeout_s=60.0, brake_qos_durability=durability)
+    rig.frame(0, plan_token(True), motion_tokens(1))
+    rig.wait_frames(1)
+    assert rig.brake[-1][1].data is True
+    late = Client(rig.domain, 'late_controller')
+    try:
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL
+                         if durability == 'transient_local' else DurabilityPolicy.VOLATILE)
+        got = late.record(Bool, f'{NODE}/brake', qos)
+        assert late.spin_until(lambda: late.node.count_publishers(f'{NODE}/brake') > 0, 10)
+        if durability == 'transient_local':
+            assert late.spin_until(lambda: got, 5), rig.node.log()
+            assert [m.data for _, m in got] == [True]  # the current command, once (depth 1)
+        else:
+            late.spin_for(2.0)
+            assert got == []  # nothing was published after it joined
+        infos = late.node.get_publishers_info_by_topic(f'{NODE}/brake')
+        # (Discovery does not carry the history depth.)
+        assert [(i.qos_profile.durability, i.qos_profile.reliability) for i in infos] == [
+            (qos.durability, ReliabilityPolicy.RELIABLE)]
+    finally:
+        late.close()
+
+
+def test_diagnostics_report_the_planner_rate_and_warn_outside_its_tolerance(rig_factory):
+    rig = rig_factory(expected_rate_hz=10.0, rate_tolerance=0.3, rate_window_s=2.0)
+
+    def feed(rate_hz, seconds, first):
+        for i in range(first, first + int(rate_hz * seconds)):
+            rig.frame(i, plan_token(False), motion_tokens(1))
+            rig.client.spin_for(1.0 / rate_hz)
+        return first + int(rate_hz * seconds)
+    i = feed(10.0, 3.0, 0)
+    levels = [(m.status[0].level, m.status[0].message) for _, m in rig.diag[-2:]]
+    assert (OK, 'ok') in levels, levels
+    assert 7.0 <= float(_diag_value(rig, 'frame_rate_hz')) <= 13.0
+    assert _diag_value(rig, 'expected_rate_hz') == '10'
+    feed(3.0, 3.5, i)  # 3 Hz against 10 +/- 30 %: too slow, and not stale (timeout 1 s)
+    last = rig.last_diag()
+    assert last.level == WARN and 'planner frame rate' in last.message, last.message
+    assert float(_diag_value(rig, 'frame_rate_hz')) < 7.0
