@@ -126,9 +126,13 @@ def array_to_image(array, stamp_ns: int, frame_id: str = ''):
     msg.encoding = ENCODING
     msg.is_bigendian = 0
     msg.step = matrix.shape[1] * _DTYPE.itemsize
-    # array('B', bytes) copies once via frombytes (~20 us for 300 x 256); the setter then only
-    # checks the typecode, where bytes or a list would be iterated element by element.
-    msg.data = pyarray.array('B', matrix.tobytes())
+    # One copy, the matrix's buffer into the message's array (frombytes, ~20 us for 300 x 256);
+    # the setter then only checks the typecode, where bytes or a list would be iterated element
+    # by element.
+    data = pyarray.array('B')
+    if matrix.size:  # (a view of zero rows, N_a = 0, cannot be cast)
+        data.frombytes(memoryview(matrix).cast('B'))
+    msg.data = data
     return msg
 
 

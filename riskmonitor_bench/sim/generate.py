@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from riskmonitor_ros import bag, dataset
+from riskmonitor_ros import bag, dataset, planner_tap
 from riskmonitor_bench.sim import scenarios
 from riskmonitor_bench.sim.controller import ControllerConfig
 from riskmonitor_bench.sim.episode import run_episode
@@ -71,19 +71,15 @@ def scene_run_specs(split, runs_per_scene, seed, tag=''):
 
 def frame_tensors(out, loss, loss_steps):
     """Return {topic: array} of one frame's planner outputs and its collision loss (per step)."""
-    n_a, n_m, d = out.motion_tokens.shape
-    n_t = out.plan_waypoints.shape[0]
-    return {
-        bag.PLAN_TOKEN_TOPIC: bf16_round(out.plan_token[None]),
-        bag.MOTION_TOKENS_TOPIC: bf16_round(out.motion_tokens.reshape(n_a * n_m, d)),
-        bag.COLLISION_LOSS_TOPIC: np.array([[loss]], np.float32),
-        bag.COLLISION_LOSS_STEPS_TOPIC: np.asarray(loss_steps, np.float32).reshape(1, n_t),
-        bag.PLAN_WAYPOINTS_TOPIC: out.plan_waypoints.astype(np.float32),
-        bag.AGENT_TRAJECTORIES_TOPIC:
-            out.trajectories.reshape(n_a * n_m, n_t * 2).astype(np.float32),
-        bag.MODE_SCORES_TOPIC: out.mode_scores.astype(np.float32).reshape(n_a, n_m),
-        bag.AGENT_BOXES_TOPIC: out.agent_boxes.astype(np.float32).reshape(n_a, 5),
-    }
+    # The layout a live planner publishes through riskmonitor_ros.planner_tap, bf16-rounded
+    # tokens (the bags' storage), and the labels.
+    tensors = planner_tap.frame_tensors(
+        bf16_round(out.plan_token), bf16_round(out.motion_tokens), **planner_tap.explicit_outputs(
+            out.plan_waypoints, out.trajectories, out.mode_scores, out.agent_boxes))
+    tensors[bag.COLLISION_LOSS_TOPIC] = np.array([[loss]], np.float32)
+    tensors[bag.COLLISION_LOSS_STEPS_TOPIC] = np.asarray(loss_steps, np.float32).reshape(
+        1, out.plan_waypoints.shape[0])
+    return tensors
 
 
 def _init(planner_path, perception, controller, brake_checkpoint=None, threshold=None):

@@ -116,6 +116,17 @@ class Planner(nn.Module):
                 'trajectories': trajectories, 'mode_logits': mode_logits}
 
 
+def tap_points(cfg):
+    """Return where this planner's tokens are, for riskmonitor_ros.planner_tap.TokenTap: the
+    plan token is plan_block's output (the plan head's input), the motion tokens motion_block's
+    (B, A * N_m, d) output, batch 0."""
+    from riskmonitor_ros.planner_tap import TapPoint
+
+    return {'plan': TapPoint('plan_block', lambda out: out[0, 0]),
+            'motion': TapPoint('motion_block',
+                               lambda out: out[0].unflatten(0, (-1, cfg.n_modes)))}
+
+
 def command_of(route_xy):
     """Return the index in COMMANDS of an ego-frame route centre line (P, 2)."""
     end = route_xy[-1] - route_xy[-3] if len(route_xy) >= 3 else route_xy[-1]
