@@ -79,6 +79,8 @@ setup(
         'console_scripts': [
             'riskmonitor = riskmonitor_ros.cli.main:main',
             'riskmonitor_node = riskmonitor_ros.node:main',
+            # The benchmark world as a live planner (`riskmonitor sim drive`), for launch files.
+            'riskmonitor_sim_planner = riskmonitor_bench.sim.drive:main',
         ],
         # The benchmark world's verbs of the `riskmonitor` command (riskmonitor_ros.cli.main).
         'riskmonitor.verbs': [

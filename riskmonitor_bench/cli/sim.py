@@ -7,7 +7,7 @@ from tqdm import tqdm
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.cli.common import add_ray_argument, workers_of
 from riskmonitor_bench import resources
-from riskmonitor_bench.sim import generate, perception_stats, pipeline, scenarios
+from riskmonitor_bench.sim import drive, generate, perception_stats, pipeline, scenarios
 from riskmonitor_bench.sim.perception import (PerceptionConfig, perception_name,
                                               perception_profile, PlannerPerceptionError,
                                               PROFILES)
@@ -101,6 +101,12 @@ def add_arguments(parser):
     _expert_arg(tp)
     _perception_arg(tp)
     _common(tp, planner=False)
+    live = sub.add_parser('drive', formatter_class=FORMATTER,
+                          help='drive scenes in real time as a live ROS planner',
+                          description=drive.__doc__.split('\n')[0] + '. It publishes the '
+                          "planner's tokens through riskmonitor_ros.planner_tap and obeys the "
+                          "monitor's ~/brake; --with-monitor starts riskmonitor_node beside it.")
+    drive.add_arguments(live)
     regen = sub.add_parser('regenerate', formatter_class=FORMATTER,
                            help='rebuild planner, datasets, checkpoint and samples from scratch',
                            description=pipeline.__doc__.split('\n')[0])
@@ -210,6 +216,8 @@ def main(args):
         return _run(args)
     if args.sim_command == 'perception-stats':
         return _perception_stats(args)
+    if args.sim_command == 'drive':
+        return drive.run(args)
     if args.sim_command == 'generate':
         if args.out.exists() and not args.overwrite:
             raise FileExistsError(f'{args.out} exists; pass --overwrite to replace it')

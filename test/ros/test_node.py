@@ -1,5 +1,6 @@
 """riskmonitor_node over real rclpy and Fast DDS: the node, the test client and publishers in
 separate processes, each test on its own ROS domain."""
+import argparse
 from importlib.metadata import entry_points
 import os
 from pathlib import Path
@@ -713,12 +714,25 @@ def _launch_stand_ins(monkeypatch, share_dir):
                              namespace=namespace, parameters=parameters,
                              remappings=remappings, **kwargs)
 
+    class IncludeLaunchDescription(_Recorded):
+        def __init__(self, launch_description_source, *, launch_arguments=None):
+            super().__init__(launch_description_source, launch_arguments=launch_arguments)
+            self.source = launch_description_source
+
+    class PythonLaunchDescriptionSource(_Recorded):
+        def __init__(self, launch_file_path):
+            super().__init__(launch_file_path)
+            self.path = launch_file_path
+
     def get_package_share_directory(package):
         asked.append(package)
         return str(share_dir)
     modules = {
         'launch': {'LaunchDescription': LaunchDescription},
-        'launch.actions': {'DeclareLaunchArgument': DeclareLaunchArgument},
+        'launch.actions': {'DeclareLaunchArgument': DeclareLaunchArgument,
+                           'IncludeLaunchDescription': IncludeLaunchDescription},
+        'launch.launch_description_sources': {
+            'PythonLaunchDescriptionSource': PythonLaunchDescriptionSource},
         'launch.substitutions': {'LaunchConfiguration': LaunchConfiguration},
         'launch_ros': {},
         'launch_ros.actions': {'Node': Node},
@@ -732,7 +746,8 @@ def _launch_stand_ins(monkeypatch, share_dir):
         monkeypatch.setitem(sys.modules, name, module)
     return types.SimpleNamespace(asked=asked, Node=Node, LaunchDescription=LaunchDescription,
                                  DeclareLaunchArgument=DeclareLaunchArgument,
-                                 LaunchConfiguration=LaunchConfiguration)
+                                 LaunchConfiguration=LaunchConfiguration,
+                                 IncludeLaunchDescription=IncludeLaunchDescription)
 
 
 def test_launch_file_starts_the_node_as_the_readme_says(monkeypatch):
@@ -764,6 +779,41 @@ def test_launch_file_starts_the_node_as_the_readme_says(monkeypatch):
     assert remaps == {'plan_token': 'plan_token_topic', 'motion_tokens': 'motion_tokens_topic',
                       **{k: f'{k}_topic' for k in geometry}}
     assert all(isinstance(t, fake.LaunchConfiguration) for _, t in node['remappings'])
+
+
+def test_the_planner_with_monitor_launch_file_pairs_sim_drive_and_the_node(monkeypatch):
+    # The quick start's second example as a launch file: the node's own launch file included,
+    # and the live planner with arguments its executable accepts.
+    from riskmonitor_bench.sim import drive
+
+    fake = _launch_stand_ins(monkeypatch, share_dir=REPO)
+    launch_file = REPO / 'launch' / 'planner_with_monitor_launch.py'
+    description = runpy.run_path(str(launch_file))['generate_launch_description']()
+    entities = description.entities
+    arguments = {e.name: e.default_value for e in entities
+                 if isinstance(e, fake.DeclareLaunchArgument)}
+    (include,) = [e for e in entities if isinstance(e, fake.IncludeLaunchDescription)]
+    (planner,) = [e for e in entities if isinstance(e, fake.Node)]
+    assert Path(include.source.path) == REPO / 'launch' / 'riskmonitor_launch.py'
+    included = runpy.run_path(include.source.path)['generate_launch_description']()
+    (node,) = [e for e in included.entities if isinstance(e, fake.Node)]
+    assert node.kwargs['executable'] == 'riskmonitor_node'
+    kwargs = planner.kwargs
+    assert (kwargs['package'], kwargs['executable'], kwargs['name']) == (
+        'riskmonitor_ros', 'riskmonitor_sim_planner', 'sim_planner')
+    scripts = {e.name: e.value for e in entry_points(group='console_scripts')}
+    assert scripts['riskmonitor_sim_planner'] == 'riskmonitor_bench.sim.drive:main'
+    # The arguments, with each launch argument at its default, parse as the executable's, and
+    # the planner publishes on the topics the node's launch file remaps the node to.
+    argv = [arguments[a.variable_name] if isinstance(a, fake.LaunchConfiguration) else a
+            for a in kwargs['arguments']]
+    parser = argparse.ArgumentParser()
+    drive.add_arguments(parser)
+    parsed = parser.parse_args(argv)
+    assert (parsed.runs, parsed.set_name, parsed.rate, parsed.show) == (3, 'critical', 1.0, True)
+    node_defaults = {e.name: e.default_value for e in included.entities
+                     if isinstance(e, fake.DeclareLaunchArgument)}
+    assert {k: node_defaults[f'{k}_topic'] for k in drive.PLANNER_TOPICS} == drive.PLANNER_TOPICS
 
 
 def _horizon_checkpoint(path, seed=0):

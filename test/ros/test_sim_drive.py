@@ -1,0 +1,69 @@
+"""`riskmonitor sim drive`: the benchmark world as a live planner beside the real node, over real
+rclpy: every frame it publishes through the tap is scored, and the ego obeys the brake."""
+import json
+import subprocess
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import numpy as np
+from ros_harness import Client, diagnostic_values, next_domain_id, ros_env
+from sensor_msgs.msg import Image
+
+from riskmonitor_ros import tokens
+from riskmonitor_bench.sim.drive import NODE, PLANNER_TOPICS
+
+
+def _drive(domain, tmp_path, *extra):
+    summary = tmp_path / 'drive.json'
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'riskmonitor_ros.cli.main', 'sim', 'drive', '--with-monitor',
+         '--split', 'test', '--set', 'stationary', '--runs', '1', '--rate', '5',
+         '--json', str(summary), *extra],
+        env=ros_env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return proc, summary
+
+
+def test_every_frame_the_live_planner_publishes_is_scored_and_its_brake_obeyed(tmp_path):
+    domain = next_domain_id()
+    client = Client(domain)
+    try:
+        plans = client.record(Image, PLANNER_TOPICS['plan_token'])
+        motions = client.record(Image, PLANNER_TOPICS['motion_tokens'])
+        boxes = client.record(Image, PLANNER_TOPICS['agent_boxes'])
+        statuses = client.record(DiagnosticArray, f'{NODE}/status')
+        proc, summary_path = _drive(domain, tmp_path)
+        client.spin_until(lambda: proc.poll() is not None, 180)
+        output = proc.communicate(timeout=30)[0]
+        assert proc.returncode == 0, output
+        client.spin_for(0.5)
+        summary = json.loads(summary_path.read_text())
+        (run,) = summary['runs']
+        assert summary['published'] == summary['frames'] == run['frames'] == len(plans) > 3
+        stamps = [tokens.stamp_to_ns(m.header.stamp) for _, m in plans]
+        assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+        assert [tokens.stamp_to_ns(m.header.stamp) for _, m in motions] == stamps
+        assert [tokens.stamp_to_ns(m.header.stamp) for _, m in boxes] == stamps
+        for (_, plan), (_, motion) in zip(plans, motions):
+            assert plan.height == 1 and plan.width == motion.width
+            assert np.isfinite(tokens.image_to_array(motion)).all()
+        frames = {tokens.stamp_to_ns(m.header.stamp): diagnostic_values(m) for _, m in statuses
+                  if m.status[0].level in (DiagnosticStatus.OK, DiagnosticStatus.WARN)}
+        assert sorted(frames) == stamps  # the monitor scored every frame, nothing else
+        braked = [frames[s]['brake'] == 'true' for s in stamps]
+        # The ego brakes on the node's command: some control step braked iff a frame before
+        # the last was braked by the node (the last frame's command may come after the end).
+        assert (run['brake_steps'] > 0) == any(braked[:-1]) or (
+            run['brake_steps'] > 0 and braked[-1])
+        assert any(braked), 'a stationary obstacle ahead should make the monitor brake'
+        assert run['step_late_ms_p50'] < 50.0  # it kept to the wall clock
+    finally:
+        client.close()
+
+
+def test_without_its_brake_the_planner_ignores_the_monitor(tmp_path):
+    domain = next_domain_id()
+    proc, summary_path = _drive(domain, tmp_path, '--no-brake')
+    output = proc.communicate(timeout=180)[0]
+    assert proc.returncode == 0, output
+    (run,) = json.loads(summary_path.read_text())['runs']
+    assert run['brake_steps'] == 0 and run['frames'] > 0
