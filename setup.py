@@ -79,6 +79,7 @@ setup(
         'console_scripts': [
             'riskmonitor = riskmonitor_ros.cli.main:main',
             'riskmonitor_node = riskmonitor_ros.node:main',
+            'riskmonitor_lifecycle_node = riskmonitor_ros.lifecycle_node:main',
             # The benchmark world as a live planner (`riskmonitor sim drive`), for launch files.
             'riskmonitor_sim_planner = riskmonitor_bench.sim.drive:main',
         ],

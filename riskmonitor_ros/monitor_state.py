@@ -12,6 +12,7 @@ class MonitorState:
     def __init__(self, n_members, now_s, latency_window=2000):
         self.n_members = n_members
         self.enabled = True
+        self.disabled_reason = 'disabled'
         self.frames = 0
         self.rejected = Counter()  # reason -> count
         self.expired = PairingCounters()  # the pairer's counters, refreshed by the node
@@ -64,9 +65,11 @@ class MonitorState:
         was, self.stale = self.stale, True
         return not was
 
-    def set_enabled(self, enabled, now_s):
-        """Enable or disable the monitor; the staleness clock restarts."""
+    def set_enabled(self, enabled, now_s, reason='disabled'):
+        """Enable or disable the monitor (reason: what /diagnostics says while disabled, e.g.
+        'inactive' for a managed node); the staleness clock restarts."""
         self.enabled = bool(enabled)
+        self.disabled_reason = reason
         self.stale = False
         self._last_scored_s = now_s
 

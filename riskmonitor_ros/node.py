@@ -36,11 +36,17 @@ DURABILITY = {'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
               'volatile': DurabilityPolicy.VOLATILE}
 
 
-class RiskMonitorNode(Node):
-    """Publish the collision risk and a brake command for every planner frame."""
+class MonitorCore:
+    """The monitor's work on an rclpy node, in the steps of a managed node's life.
 
-    def __init__(self, **kwargs):
-        super().__init__('riskmonitor', **kwargs)
+    configure: parameters, the checkpoint loaded and warmed, the policies, the outputs, the
+    ~/enable service and the timers; activate: the input subscriptions, scoring on;
+    deactivate: the subscriptions gone, one released brake, diagnostics WARN; cleanup: the
+    outputs and timers gone, the model freed. RiskMonitorNode runs configure and activate at
+    once; lifecycle_node.ManagedRiskMonitorNode runs each on its lifecycle transition.
+    """
+
+    def _configure(self):
         params = declare_parameters(self, load_scorer=self._load_scorer)
         self.p = params
         self.policy = BrakePolicy(params.brake_settings())
@@ -58,17 +64,12 @@ class RiskMonitorNode(Node):
             expiry_s=params.unmatched_expiry_s)
         self.state = MonitorState(self.scorer.n_members, time.monotonic())
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        qos = QoSProfile(depth=params.qos_depth,
-                         reliability=RELIABILITY[params.qos_reliability])
-        self.create_subscription(Image, 'plan_token', lambda m: self._on_token(PLAN, m), qos)
-        self.create_subscription(Image, 'motion_tokens', lambda m: self._on_token(MOTION, m),
-                                 qos)
-        for kind in (fusion.KINDS if self.joiner else ()):
-            self.create_subscription(Image, kind, lambda m, k=kind: self._on_geometry(k, m), qos)
+        self.qos = QoSProfile(depth=params.qos_depth,
+                              reliability=RELIABILITY[params.qos_reliability])
         self.geometry_topics = {k: self.resolve_topic_name(k) for k in fusion.KINDS}
-        # A token frame waits for geometry only while something publishes it (checked at 1 Hz):
-        # a fused checkpoint next to a stack without those topics adds no latency.
-        self.geometry_published = self._geometry_publishers()
+        self.geometry_published = False
+        self.inputs = []  # the subscriptions, made by _activate
+        qos = self.qos
         self.risk_pub = self.create_publisher(Float32, '~/risk', qos)
         safety = QoSProfile(
             depth=params.brake_qos_depth, history=HistoryPolicy.KEEP_LAST,
@@ -83,13 +84,15 @@ class RiskMonitorNode(Node):
                              else None)
         self.status_pub = self.create_publisher(DiagnosticArray, '~/status', qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_service(SetBool, '~/enable', self._on_enable)
+        self.enable_srv = self.create_service(SetBool, '~/enable', self._on_enable)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(1.0 / params.stale_rate_hz, self._on_watchdog, clock=steady)
-        self.create_timer(1.0, self._on_diagnostics, clock=steady)
+        self.timers_ = [self.create_timer(1.0 / params.stale_rate_hz, self._on_watchdog,
+                                          clock=steady),
+                        self.create_timer(1.0, self._on_diagnostics, clock=steady)]
         if self.joiner:  # releases the frames whose geometry did not come in time
-            self.create_timer(max(params.geometry_wait_s / 2, 0.005), self._on_geometry_wait,
-                              clock=steady)
+            self.timers_.append(self.create_timer(max(params.geometry_wait_s / 2, 0.005),
+                                                  self._on_geometry_wait, clock=steady))
+        self.state.set_enabled(False, time.monotonic(), 'inactive')  # until _activate
         self.get_logger().info(
             f'{self.scorer.path.name}: {self.scorer.record.config.model} x'
             f'{self.scorer.n_members}, d {self.scorer.d}, N_m {self.scorer.n_modes}, '
@@ -103,6 +106,50 @@ class RiskMonitorNode(Node):
             + ('' if self.fusion is None else
                f'; fused with the planner\'s geometry (threshold {params.fused_threshold:.3f}, '
                f'geometry_inputs {params.geometry_inputs})'))
+
+    def _activate(self):
+        qos = self.qos
+        self.inputs = [
+            self.create_subscription(Image, 'plan_token', lambda m: self._on_token(PLAN, m), qos),
+            self.create_subscription(Image, 'motion_tokens',
+                                     lambda m: self._on_token(MOTION, m), qos)]
+        for kind in (fusion.KINDS if self.joiner else ()):
+            self.inputs.append(self.create_subscription(
+                Image, kind, lambda m, k=kind: self._on_geometry(k, m), qos))
+        # A token frame waits for geometry only while something publishes it (checked at 1 Hz):
+        # a fused checkpoint next to a stack without those topics adds no latency.
+        self.geometry_published = self._geometry_publishers()
+        self._restart(True)
+
+    def _deactivate(self, reason='inactive'):
+        for subscription in self.inputs:
+            self.destroy_subscription(subscription)
+        self.inputs = []
+        self._restart(False, reason)
+
+    def _cleanup(self):
+        for timer in self.timers_:
+            self.destroy_timer(timer)
+        for pub in (self.risk_pub, self.brake_pub, self.warning_pub, self.horizons_pub,
+                    self.status_pub, self.diag_pub):
+            if pub is not None:
+                self.destroy_publisher(pub)
+        self.destroy_service(self.enable_srv)
+        self.remove_on_set_parameters_callback(self._on_set_parameters)
+        self.timers_, self.scorer = [], None  # the model is freed with its last reference
+
+    def _restart(self, enabled, reason='disabled'):
+        """Enable or disable scoring: pairing, policies and the stale clock restart; disabling
+        publishes one released brake and warning."""
+        self.state.set_enabled(enabled, time.monotonic(), reason)
+        self.pairer.reset()
+        if self.joiner:
+            self.joiner.reset()
+        self.policy.reset()
+        self.warning_policy.reset()
+        if not enabled:
+            self.brake_pub.publish(Bool(data=False))
+            self.warning_pub.publish(Bool(data=False))
 
     def _load_scorer(self, path, device, threads, precision, backend):
         self.scorer = RiskScorer(path, device, threads, precision, backend)
@@ -252,16 +299,11 @@ class RiskMonitorNode(Node):
             time.monotonic(), rate=self.rate_check))
 
     def _on_enable(self, request, response):
-        now = time.monotonic()
-        self.state.set_enabled(request.data, now)
-        self.pairer.reset()
-        if self.joiner:
-            self.joiner.reset()
-        self.policy.reset()
-        self.warning_policy.reset()
-        if not request.data:
-            self.brake_pub.publish(Bool(data=False))
-            self.warning_pub.publish(Bool(data=False))
+        if not self.inputs:  # a managed node, inactive: its lifecycle decides
+            response.success = False
+            response.message = 'the node is inactive: activate it through its lifecycle'
+            return response
+        self._restart(bool(request.data))
         response.success = True
         response.message = 'monitor enabled' if request.data else 'monitor disabled'
         self.get_logger().info(response.message)
@@ -291,6 +333,15 @@ class RiskMonitorNode(Node):
         self.policy.settings = settings
         self.warning_policy.settings = warning
         return SetParametersResult(successful=True)
+
+
+class RiskMonitorNode(MonitorCore, Node):
+    """Publish the collision risk and a brake command for every planner frame."""
+
+    def __init__(self, **kwargs):
+        super().__init__('riskmonitor', **kwargs)
+        self._configure()
+        self._activate()
 
 
 def main(args=None):

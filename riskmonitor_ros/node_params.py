@@ -65,7 +65,9 @@ def declare_parameters(node, load_scorer):
     p = NodeParams()
 
     def declare(name, default, descriptor):
-        value = node.declare_parameter(name, default, descriptor).value
+        # A managed node configured again (after cleanup) keeps the values it has.
+        value = (node.get_parameter(name) if node.has_parameter(name)
+                 else node.declare_parameter(name, default, descriptor)).value
         setattr(p, name, value)
 
     declare('checkpoint', '', _text('RiskMonitor checkpoint (.safetensors) or its ONNX export '

@@ -75,7 +75,7 @@ def aggregate_status(node_name, stamp_ns, state, timeout_s, now_s, invalid_windo
     """
     measured = None if rate is None else state.frame_rate(now_s, rate.window_s)
     if not state.enabled:
-        level, message = DiagnosticStatus.WARN, 'disabled'
+        level, message = DiagnosticStatus.WARN, state.disabled_reason
     elif state.is_stale(now_s, timeout_s):
         level, message = DiagnosticStatus.STALE, f'no complete frame for over {timeout_s} s'
     elif state.invalid_recently(now_s, invalid_window_s):
