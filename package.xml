@@ -31,7 +31,8 @@
   <!-- Not in rosdep's default keys: install with pip (see README): torch==2.13.0, mcap,
        mcap-ros2-support, safetensors; for backend onnxruntime and `riskmonitor export`
        (optional, the onnx extra): onnx, onnxruntime, onnxscript; for score and sim generate
-       on a Ray cluster (optional, the cluster extra): ray. -->
+       on a Ray cluster (optional, the cluster extra): ray; for watch with Foxglove (optional,
+       the viz extra): foxglove-sdk. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -8,6 +8,7 @@ PACKAGE = 'riskmonitor_ros'
 SIM = ['highway-env==1.12.1', 'gymnasium==1.4.0', 'scipy>=1.9', 'motmetrics==1.4.0']
 ONNX = ['onnx>=1.16', 'onnxruntime>=1.18', 'onnxscript>=0.2']
 CLUSTER = ['ray>=2.40']
+VIZ = ['foxglove-sdk>=0.30']
 
 
 def tree(directory):
@@ -63,7 +64,10 @@ setup(
         'onnx': ONNX,
         # `score --ray` and `sim generate --ray`: work as tasks on a Ray cluster (docs/scale.md).
         'cluster': CLUSTER,
-        'test': SIM + ONNX + CLUSTER + [
+        # `riskmonitor watch --foxglove`: the live topics and the scene in the Foxglove app.
+        'viz': VIZ,
+        'test': SIM + ONNX + CLUSTER + VIZ + [
+            'websockets>=12',  # the Foxglove server's test client
             'pytest>=7', 'pytest-xdist>=3.5', 'scikit-learn>=1.3', 'flake8>=6', 'rosbags>=0.11',
             # colcon, to build the package in a workspace as a ROS 2 user would
             'colcon-core', 'colcon-python-setup-py', 'colcon-ros', 'colcon-package-information',

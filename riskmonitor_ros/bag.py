@@ -65,6 +65,8 @@ TYPE_HASHES = {
         'RIHS01_feb91e995ff9ebd09c0cb3d2aed18b11077585839fb5db80193b62d74528f6c9',
     'diagnostic_msgs/msg/DiagnosticArray':
         'RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e',
+    'visualization_msgs/msg/MarkerArray':
+        'RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf',
 }
 # What rmw reports for a default reliable publisher; durations are RMW_DURATION_INFINITE.
 _INFINITE = {'sec': 9223372036, 'nsec': 854775807}

@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from riskmonitor_ros import (bag, brake, dataset, fused_scoring, inference, metrics,
-                             onnx_model)
+                             onnx_model, scene)
 from riskmonitor_ros.inference import inference_model
 from riskmonitor_ros.model import predict_all, predict_risk
 from riskmonitor_ros.tokens import TokenContractError
@@ -35,6 +35,7 @@ warnings.filterwarnings('ignore', message='The given NumPy array is not writable
 BAG_ERRORS = (bag.BagError, TokenContractError, OSError)
 RISK_TOPIC = '/riskmonitor/risk'  # the names of the node's outputs, so viewers line them up
 BRAKE_TOPIC = '/riskmonitor/brake'
+SCENE_TOPIC = '/riskmonitor/scene'
 
 
 @dataclass
@@ -444,11 +445,38 @@ def write_csv(results, path, shift_threshold=None, horizons_s=()):
             writer.writerows(zip(*columns))
 
 
-def write_results_bag(result, path, custom_data=None):
-    """Write a rosbag2 MCAP bag of /riskmonitor/risk and /riskmonitor/brake at the frame stamps."""
+def write_results_bag(result, path, custom_data=None, with_scene=False,
+                      allow_truncated=False):
+    """Write a rosbag2 MCAP bag of /riskmonitor/risk and /riskmonitor/brake at the frame stamps.
+
+    with_scene: also SCENE_TOPIC, a visualization_msgs/MarkerArray per frame (scene.py) drawn
+    from the source bag's geometry topics (the ego alone where a frame has none), so that the
+    bag opens in Foxglove's 3D panel with the risk beside it.
+    """
+    geometry = _geometry_by_stamp(result.path, allow_truncated) if with_scene else None
     with bag.BagWriter(path, custom_data=custom_data, overwrite=True) as writer:
         for stamp, risk, braked in zip(result.stamp_ns.tolist(), result.risk.tolist(),
                                        result.brake.tolist()):
             writer.write_message(RISK_TOPIC, 'std_msgs/msg/Float32', {'data': risk}, stamp)
             writer.write_message(BRAKE_TOPIC, 'std_msgs/msg/Bool', {'data': braked}, stamp)
+            if geometry is not None:
+                frame = scene.frame_scene(geometry(stamp), risk, braked)
+                writer.write_message(SCENE_TOPIC, 'visualization_msgs/msg/MarkerArray',
+                                     scene.marker_array(frame, stamp), stamp)
     return Path(path)
+
+
+def _geometry_by_stamp(path, allow_truncated):
+    """Return stamp -> {topic: array} of a bag's geometry frames, read along in frame order
+    (the results' order); a stamp without geometry gives {}."""
+    frames = bag.iter_frames(path, topics=bag.PREDICTION_TOPICS, allow_truncated=allow_truncated)
+    pending = {}
+
+    def lookup(stamp_ns):
+        while stamp_ns not in pending:
+            frame = next(frames, None)
+            if frame is None:
+                break
+            pending[frame.stamp_ns] = frame.tensors
+        return pending.pop(stamp_ns, {})
+    return lookup

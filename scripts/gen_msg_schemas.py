@@ -22,6 +22,7 @@ TYPES = (
     'std_msgs/msg/Float32',
     'std_msgs/msg/Bool',
     'diagnostic_msgs/msg/DiagnosticArray',
+    'visualization_msgs/msg/MarkerArray',  # score --bag-out --scene: the scene for Foxglove
 )
 # Same expressions as rosbag2_cpp local_message_definition_source.cpp.
 FIELD_TYPE_RE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')

@@ -72,6 +72,10 @@ def add_arguments(parser):
                         help='also write DIR/<bag>_scores/, a rosbag2 MCAP bag of '
                              f'{bag_scoring.RISK_TOPIC} and {bag_scoring.BRAKE_TOPIC} at the '
                              'frame stamps')
+    parser.add_argument('--scene', action='store_true',
+                        help=f'with --bag-out, also {bag_scoring.SCENE_TOPIC}: the ego\'s plan '
+                             "and the perceived agents from the bag's geometry topics as "
+                             'visualization_msgs/MarkerArray, for Foxglove\'s 3D panel')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
     parser.add_argument('--backend', choices=BACKENDS, default='torch',
                         help="torch, or onnxruntime (the onnx extra): the node's backend "
@@ -95,6 +99,10 @@ def add_arguments(parser):
 
 def main(args):
     """Run the verb; return the exit code."""
+    if args.scene and not args.bag_out:
+        print('riskmonitor score: error: --scene writes into the --bag-out bags: pass both',
+              file=sys.stderr)
+        return 1
     args.bags = [b for spec in args.bags for b in bag.find_bags(spec)]
     if args.backend == 'torch':
         if is_onnx(args.checkpoint):
@@ -170,8 +178,8 @@ def main(args):
         if geometry is not None:
             custom['riskmonitor.fused_threshold'] = repr(geometry.threshold)
         summary['bags_out'] = [str(bag_scoring.write_results_bag(
-            r, args.out / f'{name}_scores', {**custom, 'riskmonitor.source': str(r.path)}))
-            for r, name in zip(results, names)]
+            r, args.out / f'{name}_scores', {**custom, 'riskmonitor.source': str(r.path)},
+            args.scene, args.allow_truncated)) for r, name in zip(results, names)]
     summary['plots'] = [] if args.no_plots else [
         str(p) for p in write_plots(results, names, summary, settings, args.out,
                                     None if geometry is None else geometry.threshold)]

@@ -5,6 +5,8 @@ import sys
 import time
 
 from riskmonitor_ros import watch_view
+from riskmonitor_ros.extras import missing_extra
+from riskmonitor_ros.foxglove_bridge import DEFAULT_PORT
 from riskmonitor_ros.ros_context import ros_session
 from riskmonitor_ros.cli import args as argtypes
 
@@ -31,6 +33,14 @@ def add_arguments(parser):
                         help="print one snapshot once the node's diagnostics arrived (within "
                              '--duration, default 5 s) and a frame, or 2 s more without one, '
                              'and exit; exit 1 if no diagnostics arrived')
+    parser.add_argument('--foxglove', nargs='?', type=int, const=DEFAULT_PORT, default=None,
+                        metavar='PORT',
+                        help='serve the node\'s topics and the planner\'s scene to the Foxglove '
+                             f'app over its WebSocket protocol on PORT (default {DEFAULT_PORT}; '
+                             'the viz extra) instead of drawing them here; layout: '
+                             'config/foxglove_layout.json')
+    parser.add_argument('--host', default='127.0.0.1',
+                        help='--foxglove: the address to listen on (0.0.0.0: every interface)')
     parser.add_argument('--color', '--colour', choices=('auto', 'always', 'never'),
                         default='auto', help='ANSI colours; auto: on a terminal without '
                                              'NO_COLOR')
@@ -112,6 +122,8 @@ def main(args):
     previous = {sig: signal.signal(sig, lambda *_: stop.append(True))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
+        if args.foxglove is not None:
+            return _serve_foxglove(args, stop)
         with ros_session():
             state = watch_view.WatchState(args.node)
             node = WatchNode(args.node, state)
@@ -125,3 +137,38 @@ def main(args):
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _serve_foxglove(args, stop):
+    """Relay the node's topics to a Foxglove WebSocket server until stopped or --duration."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from riskmonitor_ros.foxglove_bridge import describe, FoxgloveBridge
+
+    try:
+        import foxglove  # noqa: F401 (the viz extra)
+    except ModuleNotFoundError as err:
+        raise missing_extra('viz', '--foxglove', err) from None
+    with ros_session():
+        node = Node('riskmonitor_foxglove')
+        try:
+            bridge = FoxgloveBridge(node, args.node, args.host, args.foxglove)
+        except RuntimeError as err:  # the port is taken, say
+            node.destroy_node()
+            print(f'riskmonitor watch: error: --foxglove {args.foxglove}: {err}',
+                  file=sys.stderr)
+            return 1
+        print(describe(bridge), flush=True)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        deadline = None if args.duration is None else time.monotonic() + args.duration
+        try:
+            while not stop and (deadline is None or time.monotonic() < deadline):
+                executor.spin_once(timeout_sec=0.05)
+        finally:
+            print(f'relayed {bridge.relayed} messages', flush=True)
+            bridge.close()
+            executor.shutdown()
+            node.destroy_node()
+    return 0

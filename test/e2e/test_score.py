@@ -339,3 +339,37 @@ def test_score_writes_each_horizons_risk(files, tmp_path):
         got = np.array([[float(r[f'risk_within_{h}s']) for h in (1, 2, 3)] for r in rows])
         assert got == pytest.approx(expected, abs=1e-5)
         assert [float(r['risk']) for r in rows] == pytest.approx(got[:, 2], abs=1e-5)
+
+
+def test_bag_out_with_the_scene_draws_each_frames_geometry(tmp_path, capsys):
+    # The sample bags carry the planner's geometry: each scored frame gets a MarkerArray of its
+    # plan and agents at its stamp, readable by another rosbag2 reader.
+    from rosbags.highlevel import AnyReader
+
+    from riskmonitor_ros.resources import DEFAULT_CHECKPOINT, SOURCE_BAGS
+
+    path, out = SOURCE_BAGS / 'sample_test', tmp_path / 'o'
+    assert main(['score', str(DEFAULT_CHECKPOINT), str(path), '--out', str(out), '--bag-out',
+                 '--scene', '--no-plots', '--quiet']) == 0
+    geometry = {f.stamp_ns: f.tensors for f in bag.iter_frames(path, bag.PREDICTION_TOPICS)}
+    rows = _rows(out / 'frames.csv')
+    with AnyReader([out / 'sample_test_scores']) as reader:
+        (connection,) = [c for c in reader.connections if c.topic == '/riskmonitor/scene']
+        assert connection.msgtype == 'visualization_msgs/msg/MarkerArray'
+        scenes = [(t, reader.deserialize(raw, connection.msgtype))
+                  for _, t, raw in reader.messages(connections=[connection])]
+    assert [t for t, _ in scenes] == [int(r['stamp_ns']) for r in rows]
+    for (stamp, msg), row in zip(scenes, rows):
+        cubes = [m for m in msg.markers if m.type == 1]
+        boxes = geometry[stamp][bag.AGENT_BOXES_TOPIC]
+        assert len(cubes) == 1 + len(boxes)  # the ego and every perceived agent
+        for cube, box in zip(cubes[1:], boxes):
+            assert (cube.pose.position.x, cube.pose.position.y) == pytest.approx(
+                tuple(box[:2]), abs=1e-5)
+        plan = [m for m in msg.markers if m.type == 4][0]
+        assert plan.points[-1].x == pytest.approx(
+            geometry[stamp][bag.PLAN_WAYPOINTS_TOPIC][-1, 0], abs=1e-5)
+        assert (plan.color.r == 1.0) == (row['brake'] == '1')
+    assert main(['score', str(DEFAULT_CHECKPOINT), str(path), '--out', str(out), '--scene',
+                 '--quiet']) == 1
+    assert 'pass both' in capsys.readouterr().err

@@ -10,7 +10,8 @@ ROSDEP_PYTHON = {'numpy': 'python3-numpy', 'yaml': 'python3-yaml', 'tqdm': 'pyth
                  'matplotlib': 'python3-matplotlib'}
 PIP_ONLY = {'torch', 'mcap', 'mcap_ros2', 'safetensors',
             'onnx', 'onnxruntime', 'onnxscript',  # optional: the onnx extra
-            'ray'}  # optional: the cluster extra
+            'ray',  # optional: the cluster extra
+            'foxglove'}  # optional: the viz extra
 # Imported by a dependency rather than by our code: mcap reads zstd chunks through zstandard.
 INDIRECT = {'python3-zstandard'}
 
