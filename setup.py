@@ -85,7 +85,7 @@ setup(
             'riskmonitor_node = riskmonitor_ros.node:main',
             'riskmonitor_lifecycle_node = riskmonitor_ros.lifecycle_node:main',
             # The benchmark world as a live planner (`riskmonitor sim drive`), for launch files.
-            'riskmonitor_sim_planner = riskmonitor_bench.sim.drive:main',
+            'riskmonitor_sim_planner = riskmonitor_bench.cli.sim:drive_main',
         ],
         # The benchmark world's verbs of the `riskmonitor` command (riskmonitor_ros.cli.main).
         'riskmonitor.verbs': [

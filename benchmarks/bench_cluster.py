@@ -102,19 +102,12 @@ def score_table(args, configs):
         print(f'\nscore: {args.bags} bags x {args.frames} frames, N_a 50, d {D}, 4 members, '
               'fp32, one torch thread a worker')
         print(header('frames/s', 'max |risk diff|', 'brakes'))
-        rates, reference = {}, None
-        for kind, n, make in configs:
-            workers, startup = (make(n), 0.0) if kind == 'local' else make(n)
-            cold, _ = score(model, paths, workers)
-            seconds, results = score(model, paths, workers)
-            rates[kind, n] = frames / seconds
-            if reference is None:
-                reference = results
+
+        def compare(reference, results):
             diff = max(float(np.abs(a.risk - b.risk).max()) for a, b in zip(reference, results))
             brakes = all(np.array_equal(a.brake, b.brake) for a, b in zip(reference, results))
-            print(ROW.format(kind, n, startup, cold, seconds, f'{rates[kind, n]:.0f}',
-                             rates[kind, n] / rates['local', n], f'{diff:.1e}',
-                             'same' if brakes else 'DIFFER'))
+            return f'{diff:.1e}', 'same' if brakes else 'DIFFER'
+        table(configs, lambda workers: score(model, paths, workers), frames, '{:.0f}', compare)
 
 
 def sim_table(args, configs):
@@ -125,16 +118,22 @@ def sim_table(args, configs):
     print(f'\nsim generate: {args.runs} closed-loop runs (val, {args.set_name}), ideal '
           'perception')
     print(header('runs/s', 'same tensors', ''))
+    table(configs, lambda workers: run_sim(specs, workers), args.runs, '{:.2f}',
+          lambda reference, runs: ('yes' if same_runs(reference, runs) else 'NO', ''))
+
+
+def table(configs, work, count, rate_format, compare):
+    """Print a row per configuration: work(workers) run cold, then warm (the rate's), and
+    compare(first configuration's results, these) as the last two columns."""
     rates, reference = {}, None
     for kind, n, make in configs:
         workers, startup = (make(n), 0.0) if kind == 'local' else make(n)
-        cold, _ = run_sim(specs, workers)
-        seconds, runs = run_sim(specs, workers)
-        rates[kind, n] = args.runs / seconds
-        reference = reference or runs
-        print(ROW.format(kind, n, startup, cold, seconds, f'{rates[kind, n]:.2f}',
-                         rates[kind, n] / rates['local', n],
-                         'yes' if same_runs(reference, runs) else 'NO', ''))
+        cold, _ = work(workers)
+        seconds, results = work(workers)
+        rates[kind, n] = count / seconds
+        reference = results if reference is None else reference
+        print(ROW.format(kind, n, startup, cold, seconds, rate_format.format(rates[kind, n]),
+                         rates[kind, n] / rates['local', n], *compare(reference, results)))
 
 
 def main():

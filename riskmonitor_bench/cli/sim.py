@@ -1,6 +1,8 @@
 """riskmonitor sim: the benchmark world (highway-env scenarios, the small end-to-end planner)."""
+import argparse
 import json
 from pathlib import Path
+import sys
 
 from tqdm import tqdm
 
@@ -103,10 +105,8 @@ def add_arguments(parser):
     _common(tp, planner=False)
     live = sub.add_parser('drive', formatter_class=FORMATTER,
                           help='drive scenes in real time as a live ROS planner',
-                          description=drive.__doc__.split('\n')[0] + '. It publishes the '
-                          "planner's tokens through riskmonitor_ros.planner_tap and obeys the "
-                          "monitor's ~/brake; --with-monitor starts riskmonitor_node beside it.")
-    drive.add_arguments(live)
+                          description=DRIVE_DESCRIPTION)
+    _drive_args(live)
     regen = sub.add_parser('regenerate', formatter_class=FORMATTER,
                            help='rebuild planner, datasets, checkpoint and samples from scratch',
                            description=pipeline.__doc__.split('\n')[0])
@@ -152,6 +152,63 @@ def add_arguments(parser):
     stats.add_argument('--json', type=Path, default=None, help='write the figures as JSON')
     _perception_arg(stats)
     _common(stats)
+
+
+DRIVE_DESCRIPTION = (drive.__doc__.split('\n')[0] + '. It publishes the planner\'s tokens '
+                     "through riskmonitor_ros.planner_tap and obeys the monitor's ~/brake; "
+                     '--with-monitor starts riskmonitor_node beside it.')
+
+
+def _drive_args(parser):
+    """Declare the arguments of `sim drive` (and of the riskmonitor_sim_planner executable)."""
+    _scenario_args(parser, 3)
+    parser.add_argument('--planner', type=argtypes.existing_path, default=None,
+                        help='planner weights (default: the shipped planner of --perception)')
+    parser.add_argument('--seed', type=int, default=0, help='base seed of the runs')
+    parser.add_argument('--rate', type=argtypes.positive_float, default=1.0,
+                        help='simulated seconds per wall-clock second (1 = real time)')
+    parser.add_argument('--no-brake', action='store_true',
+                        help="publish the tokens but ignore the monitor's brake")
+    parser.add_argument('--with-monitor', action='store_true',
+                        help='start riskmonitor_node too (with --checkpoint, on this ROS domain) '
+                             "and stop it at the end: the launch file's pair in one command")
+    parser.add_argument('--checkpoint', type=argtypes.existing_path, default=None,
+                        help="--with-monitor: the node's checkpoint (default: the bundled one)")
+    parser.add_argument('--wait-s', type=argtypes.positive_float, default=60.0,
+                        help="wait this long for the monitor's brake topic before the first "
+                             'scene (it starts and warms its model)')
+    parser.add_argument('--show', action='store_true',
+                        help='print a line per frame: time, speed, nearest agent, the '
+                             "monitor's risk and brake")
+    parser.add_argument('--json', type=Path, default=None, help='write the runs as JSON')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help='ROS domain (default: $ROS_DOMAIN_ID, else 0)')
+
+
+def drive_parser():
+    """Return the parser of the riskmonitor_sim_planner executable (`sim drive`'s arguments)."""
+    parser = argparse.ArgumentParser(prog='riskmonitor_sim_planner',
+                                     description=DRIVE_DESCRIPTION, formatter_class=FORMATTER)
+    _drive_args(parser)
+    return parser
+
+
+def drive_main(argv=None):
+    """The riskmonitor_sim_planner executable: `sim drive` for launch files (ROS args removed)."""
+    from rclpy.utilities import remove_ros_args
+
+    args = drive_parser().parse_args(remove_ros_args(sys.argv if argv is None else argv)[1:])
+    try:
+        return _drive(args)
+    except (PlannerPerceptionError, RuntimeError) as err:
+        print(f'riskmonitor_sim_planner: error: {err}', file=sys.stderr)
+        return 1
+
+
+def _drive(args):
+    from riskmonitor_bench.sim import world  # noqa: F401  (the 'sim' extra, imported here)
+
+    return drive.run(args, _planner(args), _perception(args))
 
 
 def _print_summary(summary):
@@ -217,7 +274,7 @@ def main(args):
     if args.sim_command == 'perception-stats':
         return _perception_stats(args)
     if args.sim_command == 'drive':
-        return drive.run(args)
+        return _drive(args)
     if args.sim_command == 'generate':
         if args.out.exists() and not args.overwrite:
             raise FileExistsError(f'{args.out} exists; pass --overwrite to replace it')

@@ -1,13 +1,16 @@
 """The benchmark world as a live ROS planner: scenes in real time, tokens through the tap.
 
 `riskmonitor sim drive` (and the `riskmonitor_sim_planner` executable of the launch file
-`planner_with_monitor_launch.py`) drives benchmark scenes at a fixed rate of the wall clock, as a
-planner stack runs: every 0.5 s of simulated time the planner perceives, plans and publishes its
-plan token and motion tokens (and its explicit outputs: waypoints, agents' trajectories, mode
-scores, boxes) through riskmonitor_ros.planner_tap, hooked into the planner's own modules,
-stamped with the frame's time. Between frames the ego tracks the plan at 10 Hz and, at each of
-those control steps, obeys the latest command on the monitor's `~/brake`, as a controller
-does: a brake that arrives 5 ms after the frame applies from the next 0.1 s step.
+`planner_with_monitor_launch.py`; both in cli/sim.py) drives benchmark scenes at a fixed rate of
+the wall clock, as a planner stack runs: every 0.5 s of simulated time the planner perceives,
+plans and publishes its plan token and motion tokens (and its explicit outputs: waypoints,
+agents' trajectories, mode scores, boxes) through riskmonitor_ros.planner_tap, hooked into the
+planner's own modules, stamped with the frame's time. Between frames the ego tracks the plan at
+10 Hz and, at each of those control steps, obeys the latest command on the monitor's `~/brake`,
+as a controller does: a brake that arrives 5 ms after the frame applies from the next 0.1 s
+step. A loop that cannot keep to the clock (a rate too high for the machine) runs its steps
+late, and the summary says how late (step_late_ms); the monitor's answers then lag the simulated
+time.
 
 Frame stamps are the wall-clock time the scene started plus the simulated time, so at --rate 1
 they are the wall clock and at other rates the brake policy's times (hold, sequences) stay
@@ -18,16 +21,13 @@ ROS domain, and stops it at the end.
 The only other module of sim/ that imports ROS is ros_brake (the evaluation's closed loop,
 which waits for the node's answer to every frame instead of running on the wall clock).
 """
-import argparse
 from dataclasses import dataclass, field
 import json
-from pathlib import Path
 import sys
 import time
 
 import numpy as np
 
-from riskmonitor_ros.cli import args as argtypes
 
 PLANNER_TOPICS = {'plan_token': '/planner/plan_token', 'motion_tokens': '/planner/motion_tokens',
                   'plan_waypoints': '/planner/plan_waypoints',
@@ -35,43 +35,6 @@ PLANNER_TOPICS = {'plan_token': '/planner/plan_token', 'motion_tokens': '/planne
                   'mode_scores': '/planner/mode_scores', 'agent_boxes': '/planner/agent_boxes'}
 NODE = '/riskmonitor'
 SCENE_GAP_S = 10.0  # between two scenes' stamps: the monitor's brake policy restarts
-
-
-def add_arguments(parser):
-    """Declare the arguments of `sim drive` and of the riskmonitor_sim_planner executable."""
-    from riskmonitor_bench.sim import scenarios
-    from riskmonitor_bench.sim.perception import PROFILES, perception_name
-
-    parser.add_argument('--split', choices=scenarios.SPLITS, default='test',
-                        help='which scenes: train, val and test scenes are disjoint')
-    parser.add_argument('--set', dest='set_name', choices=scenarios.SETS, default='critical',
-                        help='scenario set: nominal traffic, the three critical types or one')
-    parser.add_argument('--runs', type=argtypes.positive_int, default=3,
-                        help="scenes to drive, one after another, round-robin over the set's")
-    parser.add_argument('--seed', type=int, default=0, help='base seed of the runs')
-    parser.add_argument('--rate', type=argtypes.positive_float, default=1.0,
-                        help='simulated seconds per wall-clock second (1 = real time)')
-    parser.add_argument('--perception', type=perception_name, default='ideal',
-                        metavar='{' + ','.join(PROFILES) + ',level:L}',
-                        help="the perception stack's errors (see riskmonitor sim run --help)")
-    parser.add_argument('--planner', type=argtypes.existing_path, default=None,
-                        help="planner weights (default: the shipped planner of --perception)")
-    parser.add_argument('--no-brake', action='store_true',
-                        help="publish the tokens but ignore the monitor's brake")
-    parser.add_argument('--with-monitor', action='store_true',
-                        help='start riskmonitor_node too (with --checkpoint, on this ROS domain) '
-                             'and stop it at the end: the launch file\'s pair in one command')
-    parser.add_argument('--checkpoint', type=argtypes.existing_path, default=None,
-                        help='--with-monitor: the node\'s checkpoint (default: the bundled one)')
-    parser.add_argument('--wait-s', type=argtypes.positive_float, default=60.0,
-                        help="wait this long for the monitor's brake topic before the first "
-                             'scene (it starts and warms its model)')
-    parser.add_argument('--show', action='store_true',
-                        help='print a line per frame: time, speed, nearest agent, the '
-                             "monitor's risk and brake")
-    parser.add_argument('--json', type=Path, default=None, help='write the runs as JSON')
-    parser.add_argument('--domain-id', type=int, default=None,
-                        help='ROS domain (default: $ROS_DOMAIN_ID, else 0)')
 
 
 @dataclass
@@ -241,15 +204,14 @@ class LivePlanner:
         rclpy.try_shutdown(context=self.context)
 
 
-def run(args):
-    """Drive args.runs scenes live; return the exit code."""
+def run(args, planner_path, perception):
+    """Drive args.runs scenes live (the `sim drive` arguments) with the planner weights at
+    planner_path under a PerceptionConfig; return the exit code."""
     import os
 
     from riskmonitor_ros import node_process
-    from riskmonitor_bench import resources
-    from riskmonitor_bench.sim import generate, pipeline, scenarios
+    from riskmonitor_bench.sim import generate, scenarios
     from riskmonitor_bench.sim.controller import ControllerConfig
-    from riskmonitor_bench.sim.perception import perception_profile, PlannerPerceptionError
     from riskmonitor_bench.sim.planner import load_planner
 
     import torch
@@ -257,13 +219,7 @@ def run(args):
     torch.set_num_threads(1)
     domain = args.domain_id if args.domain_id is not None else int(
         os.environ.get('ROS_DOMAIN_ID') or 0)
-    perception = perception_profile(args.perception)
-    try:
-        planner_path = args.planner or resources.planner_for(args.perception)
-    except KeyError as err:
-        raise PlannerPerceptionError(err.args[0]) from None
-    planner, info = load_planner(planner_path)
-    pipeline.check_planner_perception(planner_path, info, perception)
+    planner, _ = load_planner(planner_path)
     specs = generate.run_specs(args.split, args.set_name, args.runs, args.seed)
     monitor = None
     if args.with_monitor:
@@ -306,25 +262,3 @@ def run(args):
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2) + '\n')
     return 0 if len(results) == len(specs) else 130
-
-
-def main(argv=None):
-    """The riskmonitor_sim_planner executable: `sim drive` for launch files (ROS args removed)."""
-    from rclpy.utilities import remove_ros_args
-
-    parser = argparse.ArgumentParser(prog='riskmonitor_sim_planner',
-                                     description=__doc__.split('\n')[0],
-                                     formatter_class=argtypes.HelpFormatter)
-    add_arguments(parser)
-    args = parser.parse_args(remove_ros_args(sys.argv if argv is None else argv)[1:])
-    from riskmonitor_bench.sim.perception import PlannerPerceptionError
-
-    try:
-        return run(args)
-    except (PlannerPerceptionError, RuntimeError) as err:
-        print(f'riskmonitor_sim_planner: error: {err}', file=sys.stderr)
-        return 1
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -1,6 +1,5 @@
 """riskmonitor_node over real rclpy and Fast DDS: the node, the test client and publishers in
 separate processes, each test on its own ROS domain."""
-import argparse
 from importlib.metadata import entry_points
 import os
 from pathlib import Path
@@ -784,6 +783,7 @@ def test_launch_file_starts_the_node_as_the_readme_says(monkeypatch):
 def test_the_planner_with_monitor_launch_file_pairs_sim_drive_and_the_node(monkeypatch):
     # The quick start's second example as a launch file: the node's own launch file included,
     # and the live planner with arguments its executable accepts.
+    from riskmonitor_bench.cli.sim import drive_parser
     from riskmonitor_bench.sim import drive
 
     fake = _launch_stand_ins(monkeypatch, share_dir=REPO)
@@ -802,14 +802,12 @@ def test_the_planner_with_monitor_launch_file_pairs_sim_drive_and_the_node(monke
     assert (kwargs['package'], kwargs['executable'], kwargs['name']) == (
         'riskmonitor_ros', 'riskmonitor_sim_planner', 'sim_planner')
     scripts = {e.name: e.value for e in entry_points(group='console_scripts')}
-    assert scripts['riskmonitor_sim_planner'] == 'riskmonitor_bench.sim.drive:main'
+    assert scripts['riskmonitor_sim_planner'] == 'riskmonitor_bench.cli.sim:drive_main'
     # The arguments, with each launch argument at its default, parse as the executable's, and
     # the planner publishes on the topics the node's launch file remaps the node to.
     argv = [arguments[a.variable_name] if isinstance(a, fake.LaunchConfiguration) else a
             for a in kwargs['arguments']]
-    parser = argparse.ArgumentParser()
-    drive.add_arguments(parser)
-    parsed = parser.parse_args(argv)
+    parsed = drive_parser().parse_args(argv)
     assert (parsed.runs, parsed.set_name, parsed.rate, parsed.show) == (3, 'critical', 1.0, True)
     node_defaults = {e.name: e.default_value for e in included.entities
                      if isinstance(e, fake.DeclareLaunchArgument)}

@@ -17,7 +17,7 @@ def _drive(domain, tmp_path, *extra):
     summary = tmp_path / 'drive.json'
     proc = subprocess.Popen(
         [sys.executable, '-m', 'riskmonitor_ros.cli.main', 'sim', 'drive', '--with-monitor',
-         '--split', 'test', '--set', 'stationary', '--runs', '1', '--rate', '5',
+         '--split', 'test', '--set', 'stationary', '--runs', '1', '--rate', '2',
          '--json', str(summary), *extra],
         env=ros_env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     return proc, summary
@@ -50,11 +50,11 @@ def test_every_frame_the_live_planner_publishes_is_scored_and_its_brake_obeyed(t
                   if m.status[0].level in (DiagnosticStatus.OK, DiagnosticStatus.WARN)}
         assert sorted(frames) == stamps  # the monitor scored every frame, nothing else
         braked = [frames[s]['brake'] == 'true' for s in stamps]
-        # The ego brakes on the node's command: some control step braked iff a frame before
-        # the last was braked by the node (the last frame's command may come after the end).
-        assert (run['brake_steps'] > 0) == any(braked[:-1]) or (
-            run['brake_steps'] > 0 and braked[-1])
-        assert any(braked), 'a stationary obstacle ahead should make the monitor brake'
+        assert any(braked[:-1]), 'a stationary obstacle ahead should make the monitor brake'
+        # The ego obeyed: it braked on some control step, and never before the node's first
+        # brake command (the frames before it drove free).
+        first = braked.index(True)
+        assert run['brake_steps'] > 0 and run['brake_frames'] <= len(stamps) - first
         assert run['step_late_ms_p50'] < 50.0  # it kept to the wall clock
     finally:
         client.close()
