@@ -19,7 +19,8 @@ import re
 import sys
 
 from mcap.data_stream import ReadDataStream
-from mcap.reader import make_reader
+from mcap.exceptions import RecordLengthLimitExceeded
+from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk, StreamReader
 from mcap.writer import CompressionType, Writer
@@ -48,6 +49,11 @@ IMAGE_TYPE = 'sensor_msgs/msg/Image'
 METADATA_VERSION = 9
 ROS_DISTRO = 'jazzy'
 MAX_PENDING_STAMPS = 10_000
+# Untrusted files: what a bag may declare before anything of that size is read or allocated.
+# A record (a chunk, compressed) and a chunk's uncompressed contents: 256 MiB, four times the
+# token contract's largest tensor (tokens.MAX_TENSOR_BYTES). metadata.yaml: 16 MiB.
+MAX_RECORD_BYTES = 256 * 2**20
+MAX_METADATA_BYTES = 16 * 2**20
 # An MCAP metadata record written when a bag is opened, so a bag whose writer was killed
 # (no summary, no metadata.yaml) still tells its custom_data.
 EARLY_CUSTOM_DATA = 'riskmonitor_ros.custom_data'
@@ -302,7 +308,12 @@ class ReadReport:
 
 
 def _load_metadata(meta_path):
+    size = meta_path.stat().st_size
+    if size > MAX_METADATA_BYTES:
+        raise BagError(f'{meta_path}: {size} bytes, over the {MAX_METADATA_BYTES} byte limit of '
+                       'a metadata.yaml (not read)')
     try:
+        # safe_load: a YAML tag that would build a Python object is an error, never code run.
         meta = yaml.safe_load(meta_path.read_text(encoding='utf-8'))['rosbag2_bagfile_information']
         if meta['storage_identifier'] != 'mcap':
             raise BagError(f'{meta_path}: storage {meta["storage_identifier"]!r} is not mcap')
@@ -313,8 +324,13 @@ def _load_metadata(meta_path):
         qos = {str(t['topic_metadata']['name']): _qos_text(t['topic_metadata'].get(
             'offered_qos_profiles')) for t in meta['topics_with_message_count']}
         start = int(meta['starting_time']['nanoseconds_since_epoch'])
-        return BagInfo(meta_path.parent, [meta_path.parent / str(p)
-                                          for p in meta['relative_file_paths']],
+        files = [meta_path.parent / str(p) for p in meta['relative_file_paths']]
+        outside = [str(p) for p, f in zip(meta['relative_file_paths'], files)
+                   if meta_path.parent.resolve() not in f.resolve().parents]
+        if outside:
+            raise BagError(f'{meta_path}: relative_file_paths outside the bag directory: '
+                           + ', '.join(outside))
+        return BagInfo(meta_path.parent, files,
                        {str(k): str(v) for k, v in (meta.get('custom_data') or {}).items()},
                        topics, counts, start, start + int(meta['duration']['nanoseconds']), qos)
     except (OSError, UnicodeDecodeError, yaml.YAMLError, AttributeError, KeyError, TypeError,
@@ -407,6 +423,9 @@ def _has_footer(stream, path):
 
 
 def _corrupt(path, exc):
+    if isinstance(exc, RecordLengthLimitExceeded):
+        return BagError(f'{path}: an MCAP record declares more than the {MAX_RECORD_BYTES} byte '
+                        f'limit (not read: {exc})')
     return BagError(f'{path}: corrupt MCAP data ({type(exc).__name__}: {exc})')
 
 
@@ -431,7 +450,7 @@ def read_info(path, allow_truncated=False) -> BagInfo:
             continue
         with open(p, 'rb') as stream:
             try:
-                reader = make_reader(stream)
+                reader = open_reader(stream)
                 summary = reader.get_summary()
                 if summary is None or summary.statistics is None:
                     raise BagError(f'{p}: MCAP file without summary statistics')
@@ -467,7 +486,7 @@ def _scan_truncated(path, info):
     schemas, channels, times = {}, {}, []
     with open(path, 'rb') as stream:
         try:
-            for record in StreamReader(stream, validate_crcs=True).records:
+            for record in stream_records(stream):
                 if isinstance(record, Schema):
                     schemas[record.id] = record.name
                 elif isinstance(record, Channel):
@@ -487,10 +506,36 @@ def _scan_truncated(path, info):
     return times
 
 
+def open_reader(stream, validate_crcs=False):
+    """Return an indexed MCAP reader that refuses records over MAX_RECORD_BYTES unread."""
+    return SeekingReader(stream, validate_crcs=validate_crcs,
+                         record_size_limit=MAX_RECORD_BYTES)
+
+
+def stream_records(stream):
+    """Yield the records of an MCAP stream in file order, CRC-checked, a chunk's own records in
+    its place: no record over MAX_RECORD_BYTES is read, no chunk over it decompressed."""
+    reader = StreamReader(stream, validate_crcs=True, emit_chunks=True,
+                          record_size_limit=MAX_RECORD_BYTES)
+    for record in reader.records:
+        if isinstance(record, Chunk):
+            check_chunk_size(record.uncompressed_size, getattr(stream, 'name', 'MCAP stream'))
+            yield from breakup_chunk(record, validate_crc=True)
+        else:
+            yield record
+
+
+def check_chunk_size(uncompressed_size, path):
+    """Refuse a chunk that says it decompresses to over MAX_RECORD_BYTES (BagError)."""
+    if uncompressed_size > MAX_RECORD_BYTES:
+        raise BagError(f'{path}: a chunk declares {uncompressed_size} uncompressed bytes, over '
+                       f'the {MAX_RECORD_BYTES} byte limit (not read)')
+
+
 def _iter_linear(stream, topics):
     """Yield (schema, channel, message) in file order, CRC-checked, without a summary."""
     schemas, channels = {}, {}
-    for record in StreamReader(stream, validate_crcs=True).records:
+    for record in stream_records(stream):
         if isinstance(record, (Schema, Channel)):
             (schemas if isinstance(record, Schema) else channels)[record.id] = record
         elif isinstance(record, Message):
@@ -530,10 +575,18 @@ def _iter_indexed(stream, reader, summary, topics, chunk_range=None):
     # channel id -> wanted; a message of a channel the summary lacks is a KeyError, as in mcap
     keep = {cid: topics is None or channel.topic in topics
             for cid, channel in summary.channels.items()}
+    size = stream.seek(0, os.SEEK_END)
     for index in chunks:
         if index.message_index_offsets and not any(map(keep.__getitem__,
                                                        index.message_index_offsets)):
             continue  # the chunk's message indexes say it holds none of the topics
+        name = getattr(stream, 'name', 'MCAP file')
+        if (index.chunk_length > MAX_RECORD_BYTES
+                or index.chunk_start_offset + index.chunk_length > size):
+            raise BagError(f'{name}: a chunk index declares {index.chunk_length} bytes at offset '
+                           f'{index.chunk_start_offset}, over the {MAX_RECORD_BYTES} byte limit '
+                           f'or past the end of the {size} byte file (not read)')
+        check_chunk_size(index.uncompressed_size, name)
         stream.seek(index.chunk_start_offset + 1 + 8)  # past the opcode and record length
         records = breakup_chunk(Chunk.read(ReadDataStream(stream)), validate_crc=True)
         messages = [r for r in records if isinstance(r, Message) and keep[r.channel_id]]
@@ -548,7 +601,7 @@ def _iter_file(path, topics, allow_truncated, report, chunk_range=None):
         complete = _has_footer(stream, path)
         try:
             if complete:
-                reader = make_reader(stream, validate_crcs=True)
+                reader = open_reader(stream, validate_crcs=True)
                 summary = reader.get_summary()
                 if summary is not None and summary.chunk_indexes:
                     yield from _iter_indexed(stream, reader, summary, topics, chunk_range)

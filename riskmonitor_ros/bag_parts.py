@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 import os
 
 import numpy as np
-from mcap.reader import make_reader
 
 from riskmonitor_ros import bag
 
@@ -32,7 +31,7 @@ def chunk_ranges(path, parts):
         with open(mcap_paths[0], 'rb') as stream:
             size = stream.seek(0, os.SEEK_END)
             stream.seek(0)
-            summary = make_reader(stream).get_summary() if size else None
+            summary = bag.open_reader(stream).get_summary() if size else None
     except Exception:  # a bag that cannot be read so is read in one piece, which says why
         return None
     chunks = bag.ordered_chunks(summary) if summary is not None else None

@@ -21,6 +21,9 @@ from riskmonitor_ros.shift import ShiftModel
 FORMAT = 'riskmonitor_ros.checkpoint'
 FORMAT_VERSION = '1'
 SHIFT_PREFIX = 'shift.'  # tensors of the shift score, beside the weights
+# Untrusted files: the safetensors header (tensor table and the record) may declare at most
+# this before it is read; the bundled checkpoint's is under 64 KiB.
+MAX_HEADER_BYTES = 16 * 2**20
 
 
 class CheckpointError(Exception):
@@ -108,15 +111,6 @@ def load_checkpoint(path, device='cpu'):
         except (KeyError, TypeError, ValueError, IndexError) as err:
             raise CheckpointError(f'{path}: invalid shift statistics ({err})') from None
     model = build_model(record.config)
-    expected = model.state_dict()
-    problems = [f'missing tensor {k}' for k in expected if k not in state]
-    problems += [f'unexpected tensor {k}' for k in state if k not in expected]
-    problems += [f'{k} has shape {tuple(state[k].shape)}, the config needs '
-                 f'{tuple(expected[k].shape)}'
-                 for k in expected if k in state and state[k].shape != expected[k].shape]
-    if problems:
-        raise CheckpointError(f'{path}: weights do not match the recorded architecture: '
-                              + '; '.join(problems[:5]))
     # Half-precision weights are upcast to the model's float32.
     model.load_state_dict({k: v.float() if v.is_floating_point() else v
                            for k, v in state.items()})
@@ -125,21 +119,55 @@ def load_checkpoint(path, device='cpu'):
     return model.to(device).eval(), record
 
 
+def _check_header(path):
+    """Refuse, before anything is parsed or allocated, a safetensors header (its 8-byte little
+    endian length) over MAX_HEADER_BYTES or past the end of the file."""
+    size = path.stat().st_size
+    with open(path, 'rb') as stream:
+        head = stream.read(8)
+    if len(head) < 8:
+        raise CheckpointError(f'{path}: not a readable safetensors file ({size} bytes)')
+    length = int.from_bytes(head, 'little')
+    if length > MAX_HEADER_BYTES or 8 + length > size:
+        raise CheckpointError(f'{path}: its header declares {length} bytes, over the '
+                              f'{MAX_HEADER_BYTES} byte limit or past the end of the {size} '
+                              'byte file (not read)')
+
+
 def _read(path, load_weights):
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f'{path}: no such checkpoint file')
+    _check_header(path)
     try:
         with safe_open(str(path), framework='pt') as f:
             meta = f.metadata() or {}
+            record = record_from_metadata(path, meta)
+            if load_weights:  # shapes checked against the config before a tensor is read
+                _check_shapes(path, record.config, {k: f.get_slice(k).get_shape()
+                                                    for k in f.keys()})
             state = {k: f.get_tensor(k) for k in f.keys()} if load_weights else None
     except (SafetensorError, OSError, ValueError) as err:
         raise CheckpointError(f'{path}: not a readable safetensors file ({err})') from None
-    record = record_from_metadata(path, meta)
     if state is not None and weights_digest(state) != meta.get('weights_sha256'):
         raise CheckpointError(f'{path}: weights do not match their recorded SHA-256; the file '
                               'was altered or damaged')
     return record, state
+
+
+def _check_shapes(path, config, shapes):
+    """Refuse tensors that do not match the recorded architecture, built on the meta device
+    (no memory), so that a record claiming a huge model allocates nothing."""
+    with torch.device('meta'):
+        expected = build_model(config).state_dict()
+    shapes = {k: tuple(v) for k, v in shapes.items() if not k.startswith(SHIFT_PREFIX)}
+    problems = [f'missing tensor {k}' for k in expected if k not in shapes]
+    problems += [f'unexpected tensor {k}' for k in shapes if k not in expected]
+    problems += [f'{k} has shape {shapes[k]}, the config needs {tuple(expected[k].shape)}'
+                 for k in expected if k in shapes and shapes[k] != tuple(expected[k].shape)]
+    if problems:
+        raise CheckpointError(f'{path}: weights do not match the recorded architecture: '
+                              + '; '.join(problems[:5]))
 
 
 def record_from_metadata(path, meta, expected_format=FORMAT, what='checkpoint', hint=''):
