@@ -68,6 +68,7 @@ setup(
         'viz': VIZ,
         'test': SIM + ONNX + CLUSTER + VIZ + [
             'websockets>=12',  # the Foxglove server's test client
+            'hypothesis>=6.100',  # the fuzz properties (test/unit/test_fuzz.py)
             'pytest>=7', 'pytest-xdist>=3.5', 'scikit-learn>=1.3', 'flake8>=6', 'rosbags>=0.11',
             # colcon, to build the package in a workspace as a ROS 2 user would
             'colcon-core', 'colcon-python-setup-py', 'colcon-ros', 'colcon-package-information',

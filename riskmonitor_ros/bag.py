@@ -224,7 +224,7 @@ class BagWriter:
             data = self._schemas[msg_type][1](message)
         except (AttributeError, KeyError, TypeError, ValueError) as exc:
             raise BagError(f'{self.mcap_path}: cannot serialize {message!r:.80} as a {msg_type} '
-                           f'for {topic}: {exc}') from exc
+                           f'for {topic}: {_one_line(exc)}') from exc
         self._add(info, data, log_time_ns, publish_time_ns)
 
     def write_serialized(self, topic: str, msg_type: str, data: bytes, log_time_ns: int,
@@ -336,7 +336,7 @@ def _load_metadata(meta_path):
     except (OSError, UnicodeDecodeError, yaml.YAMLError, AttributeError, KeyError, TypeError,
             ValueError) as exc:
         raise BagError(f'{meta_path}: malformed rosbag2 metadata ({type(exc).__name__}: '
-                       f'{exc})') from exc
+                       f'{_one_line(exc)})') from exc
 
 
 def _qos_text(profiles):
@@ -422,11 +422,17 @@ def _has_footer(stream, path):
     return complete
 
 
+def _one_line(exc, limit=300):
+    """Return an exception's text on one line (YAML and struct errors span several), cut."""
+    text = ' '.join(str(exc).split())
+    return text if len(text) <= limit else text[:limit - 3] + '...'
+
+
 def _corrupt(path, exc):
     if isinstance(exc, RecordLengthLimitExceeded):
         return BagError(f'{path}: an MCAP record declares more than the {MAX_RECORD_BYTES} byte '
-                        f'limit (not read: {exc})')
-    return BagError(f'{path}: corrupt MCAP data ({type(exc).__name__}: {exc})')
+                        f'limit (not read: {_one_line(exc)})')
+    return BagError(f'{path}: corrupt MCAP data ({type(exc).__name__}: {_one_line(exc)})')
 
 
 def read_info(path, allow_truncated=False) -> BagInfo:
@@ -617,7 +623,8 @@ def _iter_file(path, topics, allow_truncated, report, chunk_range=None):
             if complete or stream.tell() < size:
                 raise _corrupt(path, exc) from exc
             error = (f'{path}: file is truncated (no MCAP footer: writer killed?) after '
-                     f'{report.messages} readable messages ({type(exc).__name__}: {exc})')
+                     f'{report.messages} readable messages '
+                     f'({type(exc).__name__}: {_one_line(exc)})')
             if not allow_truncated:
                 raise BagError(f'{error}; --allow-truncated (allow_truncated=True) reads '
                                'them') from exc
@@ -647,7 +654,12 @@ def _iter_messages(path, topics, allow_truncated, report, chunk_range=None):
                                                              report, chunk_range):
         key = (mcap_path, channel.id)
         if key not in decoders:
-            decoders[key] = factory.decoder_for(channel.message_encoding, schema)
+            try:
+                decoders[key] = factory.decoder_for(channel.message_encoding, schema)
+            except Exception as exc:  # mcap_ros2's schema parser raises many types
+                raise BagError(f'{mcap_path}: topic {channel.topic}: its schema '
+                               f'{getattr(schema, "name", "?")!r} does not parse '
+                               f'({type(exc).__name__}: {_one_line(exc)})') from exc
             if decoders[key] is None:
                 raise BagError(f'{mcap_path}: topic {channel.topic} is not CDR with a ros2msg '
                                'schema')
@@ -656,7 +668,7 @@ def _iter_messages(path, topics, allow_truncated, report, chunk_range=None):
         except Exception as exc:  # the CDR decoder raises many types on bad bytes
             raise BagError(f'{mcap_path}: topic {channel.topic}: message at log time '
                            f'{message.log_time} does not decode as {schema.name} '
-                           f'({type(exc).__name__}: {exc})') from exc
+                           f'({type(exc).__name__}: {_one_line(exc)})') from exc
         yield mcap_path, (channel.topic, schema.name, message.log_time, decoded)
 
 
