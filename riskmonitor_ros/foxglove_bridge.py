@@ -82,7 +82,7 @@ class FoxgloveBridge:
         node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
         topics = dict(planner_topics or {k: k for k in GEOMETRY})
         self._geometry_names = {t: node.resolve_topic_name(topics[t]) for t in GEOMETRY}
-        self._publishing, self._looked_up_s = set(), -1e9
+        self._publishing, self._seen, self._looked_up_s = set(), set(), -1e9
         for topic in GEOMETRY:
             node.create_subscription(Image, topics[topic],
                                      lambda m, k=topic: self._on_geometry(k, m), qos)
@@ -116,6 +116,7 @@ class FoxgloveBridge:
             self.node.get_logger().warn(f'scene: {err}', throttle_duration_sec=5.0)
             return
         stamp = tokens.stamp_to_ns(msg.header.stamp)
+        self._seen.add(topic)
         frame = self._pending.setdefault(stamp, {})
         frame[topic] = np.asarray(array)
         # Topics arrive in any order: a frame is drawn once every geometry topic that has a
@@ -129,12 +130,14 @@ class FoxgloveBridge:
             self._pending.pop(min(self._pending))
 
     def _published(self):
+        """Return the geometry topics a frame waits for: those with a publisher (looked up at
+        most once a second) and those that ever arrived (discovery can lag the first frames)."""
         now = time.monotonic()
         if now - self._looked_up_s > 1.0:
             self._looked_up_s = now
             self._publishing = {t for t, name in self._geometry_names.items()
                                 if self.node.count_publishers(name) > 0}
-        return self._publishing
+        return self._publishing | self._seen
 
     def close(self):
         self.server.stop()

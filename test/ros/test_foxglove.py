@@ -77,7 +77,11 @@ def test_the_server_advertises_the_topics_and_relays_messages_and_the_scene(tmp_
             decode = {c['id']: _decoder(c) for c in channels.values()}
             got = {}
             deadline = time.monotonic() + 30
-            while len(got) < 4 and time.monotonic() < deadline:
+
+            def complete():  # every channel, and a scene drawn with the agents in it
+                return len(got) >= 4 and SCENE_TOPIC in got and len(
+                    got[SCENE_TOPIC][1].entities[0].cubes) == 3
+            while not complete() and time.monotonic() < deadline:
                 risk.publish(Float32(data=0.625))
                 brake.publish(Bool(data=True))
                 frame = DiagnosticArray()

@@ -55,7 +55,8 @@ def test_every_frame_the_live_planner_publishes_is_scored_and_its_brake_obeyed(t
         # brake command (the frames before it drove free).
         first = braked.index(True)
         assert run['brake_steps'] > 0 and run['brake_frames'] <= len(stamps) - first
-        assert run['step_late_ms_p50'] >= 0.0  # reported (how late is the machine's, not a test)
+        # How late the loop ran is reported (the machine's, not a test's to judge).
+        assert run['step_late_ms_max'] >= run['step_late_ms_p50'] >= 0.0
     finally:
         client.close()
 
