@@ -14,7 +14,8 @@ time.
 
 Frame stamps are the wall-clock time the scene started plus the simulated time, so at --rate 1
 they are the wall clock and at other rates the brake policy's times (hold, sequences) stay
-those of the scene. Scenes are separated by a 10 s stamp gap, so the monitor's brake policy
+those of the scene. Scenes are separated by a pause of SCENE_GAP_S (2 s, of simulated time)
+in the stamps and on the clock, over the node's sequence_gap_s, so the monitor's brake policy
 restarts at each. With --with-monitor the command starts riskmonitor_node itself, on the same
 ROS domain, and stops it at the end.
 
@@ -34,7 +35,9 @@ PLANNER_TOPICS = {'plan_token': '/planner/plan_token', 'motion_tokens': '/planne
                   'agent_trajectories': '/planner/agent_trajectories',
                   'mode_scores': '/planner/mode_scores', 'agent_boxes': '/planner/agent_boxes'}
 NODE = '/riskmonitor'
-SCENE_GAP_S = 10.0  # between two scenes' stamps: the monitor's brake policy restarts
+# Between two scenes, of the wall clock at --rate 1: over the node's sequence_gap_s (1 s), so
+# its brake policy restarts at each scene.
+SCENE_GAP_S = 2.0
 
 
 @dataclass
@@ -232,9 +235,14 @@ def run(args, planner_path, perception):
         if not live.wait_for_monitor(args.wait_s, monitor):
             print(f'riskmonitor sim drive: no monitor on {NODE}/brake after {args.wait_s} s: '
                   'driving without a brake', file=sys.stderr)
-        stamp_ns = time.time_ns()
+        last_ns = None
         for index, name, seed in specs:
             scene = scenarios.scene(name)
+            if last_ns is not None:  # the pause between drives, on the clock and in stamps
+                live.spin_until(time.monotonic() + SCENE_GAP_S / args.rate)
+            stamp_ns = time.time_ns()
+            if last_ns is not None:
+                stamp_ns = max(stamp_ns, last_ns + int(SCENE_GAP_S * 1e9))
             print(f'run {index}: {name} ({scene.kind}), seed {seed}', flush=True)
             result = live.drive(scene, seed, stamp_ns, args.rate, perception, ControllerConfig())
             results.append(result)
@@ -242,7 +250,7 @@ def run(args, planner_path, perception):
                   + (f'collided at {result.collision_time_s:.1f} s' if result.collided
                      else 'no collision')
                   + f', braked after {result.brake_frames} frame(s)', flush=True)
-            stamp_ns += int((result.frames * planner.cfg.step_s + SCENE_GAP_S) * 1e9)
+            last_ns = stamp_ns + int(result.frames * planner.cfg.step_s * 1e9)
         if monitor is not None:
             live.drain()
     except KeyboardInterrupt:

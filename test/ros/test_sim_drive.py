@@ -10,7 +10,7 @@ from ros_harness import Client, diagnostic_values, next_domain_id, ros_env
 from sensor_msgs.msg import Image
 
 from riskmonitor_ros import tokens
-from riskmonitor_bench.sim.drive import NODE, PLANNER_TOPICS
+from riskmonitor_bench.sim.drive import NODE, PLANNER_TOPICS, SCENE_GAP_S
 
 
 def _drive(domain, tmp_path, *extra):
@@ -61,10 +61,23 @@ def test_every_frame_the_live_planner_publishes_is_scored_and_its_brake_obeyed(t
         client.close()
 
 
-def test_without_its_brake_the_planner_ignores_the_monitor(tmp_path):
+def test_without_its_brake_the_planner_ignores_the_monitor_and_drives_on(tmp_path):
+    # Two scenes: their stamps grow and are apart by more than the node's sequence gap, so
+    # its brake policy restarts at the second.
     domain = next_domain_id()
-    proc, summary_path = _drive(domain, tmp_path, '--no-brake')
-    output = proc.communicate(timeout=180)[0]
-    assert proc.returncode == 0, output
-    (run,) = json.loads(summary_path.read_text())['runs']
-    assert run['brake_steps'] == 0 and run['frames'] > 0
+    client = Client(domain)
+    try:
+        plans = client.record(Image, PLANNER_TOPICS['plan_token'])
+        proc, summary_path = _drive(domain, tmp_path, '--no-brake', '--runs', '2')
+        client.spin_until(lambda: proc.poll() is not None, 180)
+        output = proc.communicate(timeout=30)[0]
+        assert proc.returncode == 0, output
+        client.spin_for(0.5)
+    finally:
+        client.close()
+    runs = json.loads(summary_path.read_text())['runs']
+    assert [r['brake_steps'] for r in runs] == [0, 0] and all(r['frames'] > 0 for r in runs)
+    stamps = np.array([tokens.stamp_to_ns(m.header.stamp) for _, m in plans])
+    assert len(stamps) == sum(r['frames'] for r in runs) and (np.diff(stamps) > 0).all()
+    gap_s = (stamps[runs[0]['frames']] - stamps[runs[0]['frames'] - 1]) * 1e-9
+    assert gap_s >= SCENE_GAP_S > 1.0  # the node's sequence_gap_s is 1 s
