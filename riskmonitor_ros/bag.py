@@ -722,6 +722,10 @@ def group_frames(path, messages, topics, require, report, leftovers=None):
             array = tokens.image_to_array(msg, topic)
         except tokens.TokenContractError as exc:
             raise BagError(f'{mcap_path}: {exc}') from exc
+        except (AttributeError, TypeError) as exc:  # a schema that parsed into another layout
+            raise BagError(f'{mcap_path}: topic {topic}: message {number} does not have the '
+                           f'{IMAGE_TYPE} layout ({type(exc).__name__}: '
+                           f'{_one_line(exc)})') from exc
         if stamp in emitted:
             continue
         frame = pending.setdefault(stamp, {})
