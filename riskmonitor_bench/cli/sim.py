@@ -154,8 +154,8 @@ def add_arguments(parser):
     _common(stats)
 
 
-DRIVE_DESCRIPTION = (drive.__doc__.split('\n')[0] + '. It publishes the planner\'s tokens '
-                     "through riskmonitor_ros.planner_tap and obeys the monitor's ~/brake; "
+DRIVE_DESCRIPTION = (drive.__doc__.split('\n')[0].rstrip('.') + ". It publishes the planner's "
+                     "tokens through riskmonitor_ros.planner_tap and obeys the monitor's ~/brake; "
                      '--with-monitor starts riskmonitor_node beside it.')
 
 
