@@ -74,20 +74,18 @@ def score_bags(model, paths, settings, batch_size=64, precision='fp32', device='
     n_parts = workers if cluster is None else cluster.cpus
     results, tasks = [None] * len(paths), []  # tasks: (bytes, bag index, chunk range or None)
     for i, path in enumerate(paths):
-        ranges = guard(_parts, path, n_parts)
-        if isinstance(ranges, Exception):
-            results[i] = ranges
+        cut = guard(_parts, path, n_parts)
+        if isinstance(cut, Exception):
+            results[i] = cut
             continue
-        size = sum(f.stat().st_size for f in bag.read_info(path, True).mcap_paths)
+        ranges, size = cut
         tasks += [(size / len(ranges), i, r) for r in ranges]
     tasks.sort(key=lambda t: -t[0])  # the largest first
     args = [(paths[i], r, batch_size, precision, device, allow_truncated) for _, i, r in tasks]
     run = _pool_parts if cluster is None else _cluster_parts
     bags_done = _BagsDone(progress, [i for _, i, _ in tasks], len(paths))
     scored = run(model, precision, args, workers, progress, bags_done)
-    parts = {}
-    for (_, i, r), part in zip(tasks, scored):
-        parts[i, _key(r)] = part
+    parts = {(i, _key(r)): part for (_, i, r), part in zip(tasks, scored)}
     prepared = bag_scoring.prepare(model, precision)
     for i, path in enumerate(paths):
         if results[i] is not None:
@@ -103,9 +101,10 @@ def score_bags(model, paths, settings, batch_size=64, precision='fp32', device='
 
 
 def _parts(path, n_parts):
-    """Return a bag's chunk ranges (bag_parts.chunk_ranges) or [None]: the bag whole."""
-    bag.read_info(path, True)  # a bag that is no bag fails here, naming itself
-    return bag_parts.chunk_ranges(path, n_parts) or [None]
+    """Return (a bag's chunk ranges (bag_parts.chunk_ranges) or [None]: the bag whole, its
+    bytes); a bag that is no bag fails here, naming itself."""
+    size = sum(f.stat().st_size for f in bag.read_info(path, True).mcap_paths)
+    return bag_parts.chunk_ranges(path, n_parts) or [None], size
 
 
 def _guard(keep_going, fn, *args, **kwargs):
