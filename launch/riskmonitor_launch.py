@@ -10,6 +10,10 @@ from launch_ros.actions import Node
 
 # The planner's explicit outputs, the fused monitor's optional inputs (riskmonitor_ros.fusion).
 GEOMETRY = ('plan_waypoints', 'agent_trajectories', 'mode_scores', 'agent_boxes')
+# A monitor that dies is started again after this many seconds (a plain float: Jazzy's launch
+# compares respawn_delay with 0.0 as it is, so a launch argument there fails at the first
+# respawn). docs/reliability.md measures the time from the kill to the new node's command.
+RESPAWN_DELAY_S = 0.5
 
 
 def generate_launch_description():
@@ -22,11 +26,15 @@ def generate_launch_description():
         DeclareLaunchArgument('motion_tokens_topic', default_value='/planner/motion_tokens'),
         *(DeclareLaunchArgument(f'{kind}_topic', default_value=f'/planner/{kind}')
           for kind in GEOMETRY),
+        DeclareLaunchArgument('respawn', default_value='true',
+                              description='start the node again if it dies'),
         Node(
             package='riskmonitor_ros',
             executable='riskmonitor_node',
             name='riskmonitor',
             output='screen',
+            respawn=LaunchConfiguration('respawn'),
+            respawn_delay=RESPAWN_DELAY_S,
             parameters=[LaunchConfiguration('config')],
             remappings=[
                 ('plan_token', LaunchConfiguration('plan_token_topic')),

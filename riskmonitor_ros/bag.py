@@ -169,6 +169,7 @@ class BagWriter:
         self._writer.start(profile='ros2', library='riskmonitor_ros (mcap-python)')
         if self.custom_data:
             self._writer.add_metadata(EARLY_CUSTOM_DATA, dict(self.custom_data))
+        self._stream.flush()  # a writer killed now still leaves an MCAP file (no messages)
         self._schemas = {}  # msg_type -> (schema id, CDR encoder)
         self._topics: dict[str, _Topic] = {}
         self._start_ns = self._end_ns = None
@@ -265,6 +266,12 @@ class BagWriter:
                        'duration': duration, 'message_count': count}],
             'custom_data': dict(self.custom_data), 'ros_distro': ROS_DISTRO}
 
+    def flush(self):
+        """Write the chunk in progress and hand every byte to the OS: a writer killed after
+        this loses nothing written before it."""
+        if not self._closed:
+            self._writer.flush()
+
     def close(self):
         """Finish the MCAP summary and write metadata.yaml; idempotent."""
         if self._closed:
@@ -279,6 +286,17 @@ class BagWriter:
             self._stream.close()
         (self.path / 'metadata.yaml').write_text(
             _dump_yaml({'rosbag2_bagfile_information': metadata}), encoding='utf-8')
+
+    def abandon(self):
+        """Close the file as it is, after a failed write (the disk full): no summary, no
+        metadata.yaml; the chunks written before stay readable as a truncated bag."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._stream.close()
+        except OSError:  # the buffered tail of the chunk in flight does not fit either
+            pass
 
 
 @dataclass
@@ -413,6 +431,8 @@ def _bags_in(path):
 def _has_footer(stream, path):
     """Return whether an MCAP file ends in magic (is complete); BagError if it is not MCAP."""
     head = stream.read(len(_MAGIC))
+    if not head:
+        raise BagError(f'{path}: empty file (its writer stopped before writing anything)')
     if head != _MAGIC:
         raise BagError(f'{path}: not an MCAP file (bad magic {head!r})')
     size = stream.seek(0, os.SEEK_END)

@@ -38,7 +38,10 @@ def add_arguments(parser):
                         help='stop after S seconds (default: until Ctrl-C or SIGTERM)')
     parser.add_argument('--chunk-size', type=argtypes.positive_int, default=256 * 1024,
                         metavar='BYTES', help='MCAP chunk size: a hard kill loses at most the '
-                        'chunk being written')
+                        'chunk being written (see --flush-s)')
+    parser.add_argument('--flush-s', type=argtypes.positive_float, default=1.0, metavar='S',
+                        help='write the chunk in progress at least every S seconds: a hard '
+                             'kill or a full disk loses at most the last S seconds')
     parser.add_argument('--compression', choices=sorted(bag.COMPRESSIONS), default='zstd',
                         help='MCAP chunk compression: zstd is smallest; lz4 and none read '
                              'faster (planner tokens hardly compress)')
@@ -68,11 +71,12 @@ def main(args):
             signal.signal(sig, lambda *_: stop.append(True))
         node = Node('riskmonitor_record')
         recorder = Recorder(node, writer, args.topics or DEFAULT_TOPICS, record_all=args.all)
-        discovery = node.create_timer(0.2, recorder.discover,
-                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        discovery = node.create_timer(0.2, recorder.discover, clock=steady)
+        node.create_timer(args.flush_s, writer.flush, clock=steady)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        start = time.monotonic()
+        start, failure = time.monotonic(), None
         try:
             with tqdm(unit='msg', desc=f'record {args.out.name}', disable=args.quiet) as progress:
                 while not stop and (args.duration is None
@@ -87,12 +91,23 @@ def main(args):
                     written = sum(recorder.counts.values())
                     executor.spin_once(timeout_sec=0)
                     idle = idle + 1 if sum(recorder.counts.values()) == written else 0
+        except OSError as exc:  # the disk full (or the bag's file system gone): stop here
+            failure = exc
         finally:
-            writer.close()
+            if failure is None:
+                writer.close()
+            else:
+                writer.abandon()
             executor.shutdown()
             node.destroy_node()
     for topic, count in sorted(recorder.counts.items()):
         print(f'{topic}: {count} messages')
+    if failure is not None:
+        raise bag.BagError(
+            f'{writer.mcap_path}: cannot write ({failure.strerror or failure}) after '
+            f'{sum(recorder.counts.values())} messages; recording stopped. The chunks written '
+            'before are kept (the chunk in flight is lost): replay plays the bag, score and '
+            'train read it with --allow-truncated')
     print(f'wrote {args.out} ({sum(recorder.counts.values())} messages)')
     for topic in recorder.missing:
         print(f'warning: {topic} never appeared', file=sys.stderr)

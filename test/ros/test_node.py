@@ -764,7 +764,7 @@ def test_launch_file_starts_the_node_as_the_readme_says(monkeypatch):
     assert {a.name: a.default_value for a in arguments} == {
         'config': config, 'plan_token_topic': '/planner/plan_token',
         'motion_tokens_topic': '/planner/motion_tokens',
-        **{f'{k}_topic': f'/planner/{k}' for k in geometry}}
+        **{f'{k}_topic': f'/planner/{k}' for k in geometry}, 'respawn': 'true'}
     assert Path(config).is_file()
     node = nodes[0].kwargs
     assert (node['package'], node['executable'], node['name']) == (
@@ -772,6 +772,9 @@ def test_launch_file_starts_the_node_as_the_readme_says(monkeypatch):
     scripts = {e.name: e.value for e in entry_points(group='console_scripts')}
     assert scripts['riskmonitor_node'] == 'riskmonitor_ros.node:main'
     assert node['namespace'] is None
+    # Respawned when it dies; the delay a float, as Jazzy's launch needs it.
+    assert node['respawn'].variable_name == 'respawn'
+    assert type(node['respawn_delay']) is float and 0 < node['respawn_delay'] <= 2
     (params,) = node['parameters']
     assert isinstance(params, fake.LaunchConfiguration) and params.variable_name == 'config'
     remaps = {source: target.variable_name for source, target in node['remappings']}

@@ -339,6 +339,39 @@ def test_truncated_file(tmp_path, frames, keep_metadata):
     assert report.truncated and report.messages == len(messages) >= 3 * len(got)
 
 
+def test_what_a_writer_flushed_is_readable_while_it_still_writes(tmp_path, frames):
+    """A writer killed at any moment leaves what it wrote before its last flush()."""
+    writer = BagWriter(tmp_path / 'live', chunk_size=1 << 20)  # no chunk fills by itself
+    assert list(bag.iter_frames(tmp_path / 'live', allow_truncated=True)) == []  # header only
+    half = len(frames) // 2
+    for stamp, tensors in frames[:half]:
+        writer.write_frame(stamp, tensors)
+    writer.flush()
+    for stamp, tensors in frames[half:]:
+        writer.write_frame(stamp, tensors)  # in the chunk in flight: not on disk yet
+    _assert_frames_equal(list(bag.iter_frames(tmp_path / 'live', allow_truncated=True)),
+                         frames[:half])
+    writer.close()
+    _assert_frames_equal(list(bag.iter_frames(tmp_path / 'live')), frames)
+
+
+def test_an_abandoned_writer_keeps_its_flushed_chunks(tmp_path, frames):
+    writer = BagWriter(tmp_path / 'full')
+    for stamp, tensors in frames[:3]:
+        writer.write_frame(stamp, tensors)
+    writer.flush()
+    writer.write_frame(*frames[3])
+    writer.abandon()  # as after a failed write: no summary, no metadata.yaml
+    writer.abandon()
+    assert not (tmp_path / 'full' / 'metadata.yaml').exists()
+    with pytest.raises(BagError, match='truncated'):
+        list(bag.iter_frames(tmp_path / 'full'))
+    _assert_frames_equal(list(bag.iter_frames(tmp_path / 'full', allow_truncated=True)),
+                         frames[:3])  # the frame in the chunk in flight is lost
+    with pytest.raises(BagError, match='writer closed'):
+        writer.write_frame(*frames[4])
+
+
 def test_garbage_and_missing_files(tmp_path):
     garbage = tmp_path / 'garbage.mcap'
     garbage.write_bytes(np.random.default_rng(1).bytes(4096))
@@ -346,7 +379,7 @@ def test_garbage_and_missing_files(tmp_path):
         with pytest.raises(BagError, match=r'garbage\.mcap.*not an MCAP file'):
             call(garbage)
     (tmp_path / 'empty.mcap').write_bytes(b'')
-    with pytest.raises(BagError, match='empty.mcap'):
+    with pytest.raises(BagError, match='empty.mcap: empty file'):
         list(bag.iter_messages(tmp_path / 'empty.mcap'))
     (tmp_path / 'nobag').mkdir()
     with pytest.raises(BagError, match='nobag.*no metadata.yaml and no .mcap'):
