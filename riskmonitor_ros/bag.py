@@ -9,9 +9,11 @@ a file without summary (a killed writer) is read linearly, in file order. No ROS
 All reading goes through the mcap and mcap_ros2 packages: this module holds no MCAP or CDR
 parser of its own. Frames (iter_frames) are what training, evaluation and scoring read.
 """
+import contextlib
 from dataclasses import dataclass, field
 import functools
 import glob
+import io
 from operator import attrgetter
 import os
 from pathlib import Path
@@ -675,7 +677,10 @@ def _iter_messages(path, topics, allow_truncated, report, chunk_range=None):
         key = (mcap_path, channel.id)
         if key not in decoders:
             try:
-                decoders[key] = factory.decoder_for(channel.message_encoding, schema)
+                # The schema parser prints its complaint to stderr before it raises: the
+                # exception's text is what goes into the one line.
+                with contextlib.redirect_stderr(io.StringIO()):
+                    decoders[key] = factory.decoder_for(channel.message_encoding, schema)
             except Exception as exc:  # mcap_ros2's schema parser raises many types
                 raise BagError(f'{mcap_path}: topic {channel.topic}: its schema '
                                f'{getattr(schema, "name", "?")!r} does not parse '

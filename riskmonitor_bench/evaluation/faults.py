@@ -448,9 +448,11 @@ def lossy(rig, repeat, loss=0.2, seconds=10.0):
             # those that came while frames were being fed (the node is braked before the
             # first: stale since the last repetition).
             times = sorted(planner.sent[s] for s in stamps if s in relay.complete())
+            # Frames go every 0.1 s, so a gap is a whole number of periods: one of exactly the
+            # timeout may or may not brake (arrival jitter), a longer one must.
             gaps = np.diff(times)
-            due += int(np.sum(gaps > PARAMS['timeout_s']))
-            may += int(np.sum(gaps > PARAMS['timeout_s'] - PERIOD_S))  # + arrival jitter
+            due += int(np.sum(gaps > PARAMS['timeout_s'] + PERIOD_S / 2))
+            may += int(np.sum(gaps > PARAMS['timeout_s'] - PERIOD_S / 2))
             commands = planner.brakes[n - 1 if n else 0:]
             episodes += sum(b and not was and t0 < t <= t1
                             for (_, was), (t, b) in zip(commands, commands[1:]))
@@ -468,7 +470,8 @@ def lossy(rig, repeat, loss=0.2, seconds=10.0):
         out.notes = (f'{len(sent)} frames sent, {len(complete)} complete through the relay '
                      f'({len(complete) / len(sent):.0%}), {len(scored)} scored; '
                      f'{alone} halves without their other; {episodes} brakes while fed, '
-                     f'{due} gaps > timeout between complete frames')
+                     f'{due} gaps between complete frames over the timeout, {may - due} '
+                     'of it exactly')
     finally:
         planner.close()
         relay.node.destroy_node()

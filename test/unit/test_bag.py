@@ -3,6 +3,7 @@ import importlib.util
 from pathlib import Path
 
 from mcap.reader import make_reader
+from mcap.writer import Writer
 from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
@@ -370,6 +371,24 @@ def test_an_abandoned_writer_keeps_its_flushed_chunks(tmp_path, frames):
                          frames[:3])  # the frame in the chunk in flight is lost
     with pytest.raises(BagError, match='writer closed'):
         writer.write_frame(*frames[4])
+
+
+def test_a_schema_that_does_not_parse_is_one_error_and_nothing_on_stderr(tmp_path, capsys):
+    mcap_path = tmp_path / 'schema.mcap'
+    with open(mcap_path, 'wb') as stream:
+        writer = Writer(stream)
+        writer.start(profile='ros2')
+        schema = writer.register_schema(IMAGE_TYPE, 'ros2msg',
+                                        bag.load_schema(IMAGE_TYPE).replace(
+                                            'uint32 height', 'uint32 !eight').encode())
+        channel = writer.register_channel(PLAN_TOKEN_TOPIC, 'cdr', schema)
+        writer.add_message(channel, 1, b'\x00' * 64, 1)
+        writer.finish()
+    capsys.readouterr()
+    with pytest.raises(BagError, match=r"schema\.mcap: topic /planner/plan_token: its schema "
+                                       r"'sensor_msgs/msg/Image' does not parse"):
+        list(bag.iter_messages(mcap_path))
+    assert capsys.readouterr() == ('', '')  # the parser's own complaint stays out
 
 
 def test_garbage_and_missing_files(tmp_path):
