@@ -33,6 +33,8 @@ from riskmonitor_ros.node_process import ros_env
 from riskmonitor_ros.ros_context import pick_domain
 from riskmonitor_bench.evaluation import faults, recording_faults
 
+REPO = Path(__file__).resolve().parent.parent
+
 
 def fault_runs(args):
     """Return {fault name: run(rig) -> Outcome} in the table's order."""
@@ -66,10 +68,8 @@ def main():
     parser.add_argument('--repeat', type=int, default=10, help='repetitions of each fault')
     parser.add_argument('--burst-s', type=float, default=60.0, help='length of a burst')
     parser.add_argument('--only', nargs='+', default=None, metavar='FAULT',
-                        help='run only these faults (names as in the table\'s order: '
-                             'the INJECTED names, burst, CPU starved, message loss, node '
-                             'SIGKILL, recorder SIGKILL, disk full while recording)')
-    parser.add_argument('--out', type=Path, default=Path('out/faults'),
+                        help='run only these faults, by name (an unknown name lists them)')
+    parser.add_argument('--out', type=Path, default=REPO / 'out' / 'faults',
                         help='write OUT.csv and OUT.md')
     args = parser.parse_args()
     runs = fault_runs(args)
