@@ -449,10 +449,14 @@ def lossy(rig, repeat, loss=0.2, seconds=10.0):
             # first: stale since the last repetition).
             times = sorted(planner.sent[s] for s in stamps if s in relay.complete())
             # Frames go every 0.1 s, so a gap is a whole number of periods: one of exactly the
-            # timeout may or may not brake (arrival jitter), a longer one must.
+            # timeout may or may not brake (arrival jitter), a longer one must. A shorter one
+            # may too where a loaded machine delivered the frames late: the gaps between their
+            # statuses' arrivals say so.
             gaps = np.diff(times)
+            arrived = np.diff(sorted(planner.scored[s] for s in stamps if s in planner.scored))
             due += int(np.sum(gaps > PARAMS['timeout_s'] + PERIOD_S / 2))
-            may += int(np.sum(gaps > PARAMS['timeout_s'] - PERIOD_S / 2))
+            may += int(max(np.sum(gaps > PARAMS['timeout_s'] - PERIOD_S / 2),
+                           np.sum(arrived > PARAMS['timeout_s'] - PERIOD_S / 2)))
             commands = planner.brakes[n - 1 if n else 0:]
             episodes += sum(b and not was and t0 < t <= t1
                             for (_, was), (t, b) in zip(commands, commands[1:]))
