@@ -201,6 +201,18 @@ class Planner:
             self.executor.spin_once(timeout_sec=0.05)
         return {k: int(self.diag.get(k, 0)) for k in COUNTERS}
 
+    def counters_since(self, start):
+        """Wait for a fresh /diagnostics; return what its counters added since `start`."""
+        end = self.counters()
+        return {k: end[k] - start[k] for k in COUNTERS}
+
+    def wait_for(self, predicate, timeout_s=30):
+        """Handle callbacks until predicate() holds or timeout_s pass; return predicate()."""
+        deadline = time.monotonic() + timeout_s
+        while not predicate() and time.monotonic() < deadline:
+            self.spin(0.05)
+        return bool(predicate())
+
     def close(self):
         """Destroy the node and its executor."""
         self.executor.shutdown()
@@ -218,11 +230,15 @@ class Rig:
         self.planner = Planner(self.context)
         self.node = None
 
-    def start_node(self, **params):
-        """Start riskmonitor_node (PARAMS, then `params`); wait until it reports."""
-        node = NodeProcess(self.domain, params={'checkpoint': str(self.checkpoint), **PARAMS,
+    def node_process(self, **params):
+        """Start riskmonitor_node (PARAMS, then `params`) on the planner's topics."""
+        return NodeProcess(self.domain, params={'checkpoint': str(self.checkpoint), **PARAMS,
                                                 **params},
                            remaps={'plan_token': PLAN, 'motion_tokens': MOTION})
+
+    def start_node(self, **params):
+        """Start riskmonitor_node (node_process); wait until it reports."""
+        node = self.node_process(**params)
         if not self.planner.ready():
             node.stop()
             raise RuntimeError(f'the node did not come up: {node.log_tail()}')
@@ -328,8 +344,7 @@ def run_injected(rig, name, repeat):
                                            + p.brakes_between(t0, time.monotonic()))
         out.lost += p.lost(before + after)
         out.alive &= rig.node.exited() is None
-    end = p.counters()
-    out.counters = {k: end[k] - start[k] for k in COUNTERS}
+    out.counters = p.counters_since(start)
     if not brake_due:
         out.notes = f'{out.figures["false_brakes"]} brakes'
     return out
@@ -348,8 +363,7 @@ def burst(rig, repeat, seconds=60.0, factor=10):
         normal += p.feed(1.0)
         p.spin(0.3)
         out.alive &= rig.node.exited() is None
-    end = p.counters()
-    out.counters = {k: end[k] - start[k] for k in COUNTERS}
+    out.counters = p.counters_since(start)
     out.lost = p.lost(normal + fast)
     out.figures = {'sent': len(normal) + len(fast), 'burst_frames': len(fast),
                    'false_brakes': false_brakes}
@@ -385,8 +399,7 @@ def starved(rig, repeat, busy=None, seconds=3.0):
             proc.kill()
             proc.wait()
     p.spin(0.3)
-    end = p.counters()
-    out.counters = {k: end[k] - start[k] for k in COUNTERS}
+    out.counters = p.counters_since(start)
     out.lost = p.lost(healthy)
     out.figures = {'sent': len(healthy)}
     out.notes = (f'latency p50/p99/max idle {percentiles_ms(p.latencies_s(baseline))}, '
@@ -435,7 +448,7 @@ def lossy(rig, repeat, loss=0.2, seconds=10.0):
     node = rig.node = rig.start_node(qos_reliability='best_effort')
     try:
         if not planner.ready() or not all(
-                _wait(planner, pub.get_subscription_count) for pub in relay.pubs):
+                planner.wait_for(pub.get_subscription_count) for pub in relay.pubs):
             raise RuntimeError(f'the relay and the node did not connect: {node.log_tail()}')
         start, sent, due, may, episodes = planner.counters(), [], 0, 0, 0
         for _ in range(repeat):
@@ -461,11 +474,10 @@ def lossy(rig, repeat, loss=0.2, seconds=10.0):
             episodes += sum(b and not was and t0 < t <= t1
                             for (_, was), (t, b) in zip(commands, commands[1:]))
             out.alive &= node.exited() is None
-        end = planner.counters()
+        out.counters = planner.counters_since(start)
         complete = relay.complete() & set(sent)
         scored = {s for s in sent if s in planner.scored}
         unexpected = len(scored - complete)
-        out.counters = {k: end[k] - start[k] for k in COUNTERS}
         out.lost = len(complete - scored)
         alone = len((relay.passed['plan'] ^ relay.passed['motion']) & set(sent))
         out.figures = {'sent': len(sent), 'complete': len(complete), 'scored': len(scored),
@@ -484,13 +496,6 @@ def lossy(rig, repeat, loss=0.2, seconds=10.0):
     return out
 
 
-def _wait(planner, predicate, timeout_s=30):
-    deadline = time.monotonic() + timeout_s
-    while not predicate() and time.monotonic() < deadline:
-        planner.spin(0.05)
-    return bool(predicate())
-
-
 def node_restart(rig, repeat):
     """SIGKILL the node and start it again at once (the launch file adds its respawn delay).
 
@@ -505,8 +510,7 @@ def node_restart(rig, repeat):
         rig.node.proc.wait()
         killed = time.monotonic()
         rig.node.stop()
-        rig.node = NodeProcess(rig.domain, params={'checkpoint': str(rig.checkpoint), **PARAMS},
-                               remaps={'plan_token': PLAN, 'motion_tokens': MOTION})
+        rig.node = rig.node_process()  # not waited for: the wait is what is measured
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not any(t > killed for t, _ in p.brakes):
             p.frame()

@@ -12,6 +12,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -19,8 +20,8 @@ from rclpy.serialization import serialize_message
 
 from riskmonitor_ros import bag, tokens
 from riskmonitor_ros.node_process import ros_env
-from riskmonitor_bench.evaluation.faults import (COUNTERS, D, MOTION, N_MODES, Outcome,
-                                                 PERIOD_S, PLAN)
+from riskmonitor_bench.evaluation.faults import (D, MOTION, N_MODES, Outcome, PERIOD_S,
+                                                 PLAN)
 
 DISK_AGENTS = 50  # N_a of the disk-full fault's frames: ~9.6 kB of motion tokens each
 FLUSH_S = 1.0  # the recorders' --flush-s: what they hold unwritten is at most this old
@@ -92,23 +93,20 @@ def frame_bytes(n_agents):
                for shape in ((1, D), (n_agents * N_MODES, D)))
 
 
-def play_into_node(rig, out):
-    """Play the bag at 10x onto the node's topics; return (exit code, its stamps the node scored,
-    its readable stamps)."""
+def play_into_node(rig, out, stamps):
+    """Play the bag at 10x onto the node's topics; return (exit code, which of the bag's frame
+    `stamps` the node scored)."""
     p = rig.planner
-    stamps = [f.stamp_ns for f in bag.iter_frames(out, topics=(PLAN, MOTION),
-                                                  allow_truncated=True)]
-    player = subprocess.Popen(
-        [sys.executable, '-m', 'riskmonitor_ros.cli.main', 'replay', str(out), '--rate', '10',
-         '--wait-for', PLAN, '--delay', '0.3', '--quiet'], env=ros_env(rig.domain),
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while player.poll() is None and time.monotonic() < deadline:
-        p.spin(0.05)
-    if player.poll() is None:
-        player.kill()
-    p.spin(0.5)
-    return player.wait(), [s for s in stamps if s in p.scored], stamps
+    with tempfile.TemporaryFile('w+') as log:  # read only on failure; a pipe could fill up
+        player = subprocess.Popen(
+            [sys.executable, '-m', 'riskmonitor_ros.cli.main', 'replay', str(out), '--rate',
+             '10', '--wait-for', PLAN, '--delay', '0.3', '--quiet'], env=ros_env(rig.domain),
+            stdout=subprocess.DEVNULL, stderr=log, text=True)
+        p.wait_for(lambda: player.poll() is not None, 120)
+        if player.poll() is None:
+            player.kill()
+        p.spin(0.5)
+        return player.wait(), [s for s in stamps if s in p.scored]
 
 
 def _after_the_fault(rig, out, outcome, sent, recorded):
@@ -116,13 +114,12 @@ def _after_the_fault(rig, out, outcome, sent, recorded):
     play it into the node; add the figures to outcome."""
     frames = [f.stamp_ns for f in bag.iter_frames(out, topics=(PLAN, MOTION),
                                                   allow_truncated=True)]
-    prefix = frames == sent[:len(frames)]
-    code, played, readable = play_into_node(rig, out)
+    code, played = play_into_node(rig, out, frames)
     rig.planner.feed(1.0)  # the planner's own stamps again (a forward jump after the replay)
     f = outcome.figures
     f.setdefault('lost_frames', []).append(recorded - len(frames))
-    f.setdefault('prefix', []).append(prefix)
-    f.setdefault('played_and_scored', []).append(code == 0 and played == readable)
+    f.setdefault('prefix', []).append(frames == sent[:len(frames)])
+    f.setdefault('played_and_scored', []).append(code == 0 and played == frames)
     outcome.alive &= rig.node.exited() is None
 
 
@@ -157,8 +154,7 @@ def recorder_killed(rig, repeat, seconds=3.0, chunk_bytes=64 * 1024):
             raise RuntimeError(f'the recorder exited before the kill: {recorder.stderr.read()}')
         # What reached the recorder is not known after a kill: count every frame sent.
         _after_the_fault(rig, path, out, sent, len(sent))
-    end = p.counters()
-    out.counters = {k: end[k] - start[k] for k in COUNTERS}
+    out.counters = p.counters_since(start)
     out.notes = _summary(out, chunk_bytes, 2) + ' (lost counts frames in DDS at the kill too)'
     return out
 
@@ -190,8 +186,7 @@ def disk_full(rig, repeat, size_bytes=256 * 1024, chunk_bytes=32 * 1024):
                                 if line.startswith(PLAN + ':')).split()[1])
             _after_the_fault(rig, path, out, sent, recorded)
             shutil.rmtree(path, ignore_errors=True)
-    end = p.counters()
-    out.counters = {k: end[k] - start[k] for k in COUNTERS}
+    out.counters = p.counters_since(start)
     out.figures['how'], out.figures['error_lines'] = sorted(hows), lines
     summary = _summary(out, chunk_bytes, DISK_AGENTS)
     out.notes = (f'{" and ".join(sorted(hows))} of {size_bytes // 1024} KiB; the recorder '
