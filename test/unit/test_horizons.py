@@ -1,5 +1,4 @@
 """Time-to-collision horizons: labels from per-step collision losses, model, training, folding."""
-import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -62,10 +61,12 @@ REFERENCE_WEIGHTS = {
     ('riskmonitor', 0.3): '09ac5a2bd801bee1cbba38951fb4873ebee682fc4bb6311aae31a60c889428d8',
 }
 # A checkpoint written before horizons (the bundled one of then, kept in test/data) and its fp32
-# risks and member risks of the first sample bag, scored by the code of the commit before them.
+# risks (row 0) and member risks (rows 1..E) of the first sample bag, scored by the code of the
+# commit before horizons (1ddc6a4^, AVX2, one thread). Scoring has since been folded, which
+# moves risks by float rounding (5e-7 measured), so they are compared within a tolerance.
 OLD_CHECKPOINT = (Path(__file__).resolve().parents[1] / 'data'
                   / 'riskmonitor_before_horizons.safetensors')
-REFERENCE_OLD = '6356c50129675b95e313ddac7016acc8c0bb3664fb383470038466ef32bfbfc3'
+OLD_RISKS = OLD_CHECKPOINT.with_name('riskmonitor_before_horizons_risks.npy')
 ON_REFERENCE_BUILD = pytest.mark.skipif(
     (torch.__version__, torch.backends.cpu.get_cpu_capability()) != REFERENCE_BUILD,
     reason='reference digests recorded on another torch build or CPU')
@@ -307,13 +308,15 @@ def test_horizons_refuse_what_they_cannot_train(settings, match):
         train_ensemble(data, np.arange(len(data)), cfg, settings, progress=False)
 
 
-@ON_REFERENCE_BUILD
 def test_an_old_checkpoint_scores_as_before():
     model, record = load_checkpoint(OLD_CHECKPOINT)
     assert not record.config.horizon_steps and record.calibration.horizon_shift is None
     data = dataset.load_dataset([resources.sample_bags()[0]])
     risks, members = training.score_dataset(model, data)
-    assert hashlib.sha256(risks.tobytes() + members.tobytes()).hexdigest() == REFERENCE_OLD
+    before = np.load(OLD_RISKS)
+    assert before.shape == (1 + model.cfg.n_members, len(data))
+    np.testing.assert_allclose(risks, before[0], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(members, before[1:], rtol=0, atol=1e-5)
 
 
 def test_an_old_checkpoint_loads_with_no_horizons(tmp_path):
