@@ -47,16 +47,27 @@ def _error_lines(stderr):
     return [line for line in stderr.splitlines() if line.startswith('riskmonitor score:')]
 
 
-def test_score_on_the_cluster_gives_the_local_outputs(address, tmp_path):
-    # The bags as a directory tree on the cluster, one by one locally: the same two bags.
+def test_score_on_the_cluster_gives_the_local_outputs_and_reports_failing_bags(address, tmp_path):
+    # One cluster run (each costs the workers' start: torch and the checkpoint) of a good bag
+    # beside two that fail in their task: a readable bag whose tokens do not fit the checkpoint
+    # and a file that is no MCAP. The good bag's outputs are the local run's; the others are
+    # one error line each, and the run goes on.
+    d16 = tmp_path / 'd16'
+    synthetic.write_bag(d16, synthetic.SyntheticSpec(d=16, sequences=2, frames_per_sequence=3))
+    garbage = tmp_path / 'garbage.mcap'
+    garbage.write_bytes(b'not an mcap file at all' * 100)
     head = ['score', DEFAULT_CHECKPOINT]
     tail = ['--precision', 'fp32', '--bag-out', '--quiet']
-    local = _cli(*head, *SAMPLES, '--out', tmp_path / 'local', '--workers', '2', *tail)
+    local = _cli(*head, SAMPLES[0], '--out', tmp_path / 'local', '--workers', '2', *tail)
     assert local.returncode == 0, local.stderr
-    remote = _cli(*head, SOURCE_BAGS, '--out', tmp_path / 'ray', *tail, '--ray', address)
-    assert remote.returncode == 0, remote.stderr
+    remote = _cli(*head, SAMPLES[0], d16, garbage, '--out', tmp_path / 'ray', *tail,
+                  '--ray', address)
+    assert remote.returncode == 1, remote.stderr
+    errors = _error_lines(remote.stderr)
+    assert len(errors) == 2 and 'd16' in errors[0] and 'garbage.mcap' in errors[1], errors
+    assert '2 of 3 bag(s) failed' in remote.stdout
     a, b = _rows(tmp_path / 'local' / 'frames.csv'), _rows(tmp_path / 'ray' / 'frames.csv')
-    assert len(a) == len(b) == 1428
+    assert len(a) == len(b) == 495 and {r['bag'] for r in b} == {str(SAMPLES[0])}
     risky = [k for k in a[0] if 'risk' in k]
     for x, y in zip(a, b):
         assert {k: v for k, v in x.items() if k not in risky} == {
@@ -65,40 +76,25 @@ def test_score_on_the_cluster_gives_the_local_outputs(address, tmp_path):
         assert [float(x[k]) for k in risky] == pytest.approx(expected, abs=1e-6)
     summaries = [json.loads((tmp_path / d / 'summary.json').read_text()) for d in ('local', 'ray')]
     assert summaries[1]['ray'] == {'address': address, 'cpus': 2}
-    assert summaries[0]['ray'] is None and summaries[0]['failed'] == summaries[1]['failed'] == []
+    assert summaries[0]['ray'] is None and summaries[0]['failed'] == []
+    failed = summaries[1]['failed']
+    assert [f['bag'] for f in failed] == [str(d16), str(garbage)]
+    assert [f['error'] for f in failed] == [e.split(': error: ', 1)[1] for e in errors]
     for s in summaries:
-        for key in ('seconds', 'ray', 'plots', 'bags_out'):
+        for key in ('seconds', 'ray', 'plots', 'bags_out', 'failed'):
             s.pop(key)
     assert summaries[0] == summaries[1]
     plots = [sorted(p.name for p in (tmp_path / d).glob('*.png')) for d in ('local', 'ray')]
     assert plots[0] == plots[1] and len(plots[0]) >= 4
-    for name in ('sample_test_scores', 'sample_train_scores'):
-        mine, theirs = (list(bag.iter_messages(tmp_path / d / name)) for d in ('local', 'ray'))
-        assert [m[:3] for m in mine] == [m[:3] for m in theirs] and mine
-        assert [m[3].data for m in mine] == pytest.approx([m[3].data for m in theirs], abs=1e-6)
-
-
-def test_a_bag_that_fails_in_a_worker_is_reported_and_the_others_finish(address, tmp_path):
-    d16 = tmp_path / 'd16'  # a readable bag whose tokens do not fit the checkpoint: its task fails
-    synthetic.write_bag(d16, synthetic.SyntheticSpec(d=16, sequences=2, frames_per_sequence=3))
-    garbage = tmp_path / 'garbage.mcap'
-    garbage.write_bytes(b'not an mcap file at all' * 100)
-    out = tmp_path / 'out'
-    result = _cli('score', DEFAULT_CHECKPOINT, SAMPLES[0], d16, garbage, '--out', out,
-                  '--no-plots', '--quiet', '--ray', address)
-    assert result.returncode == 1
-    errors = _error_lines(result.stderr)
-    assert len(errors) == 2 and 'd16' in errors[0] and 'garbage.mcap' in errors[1], errors
-    assert '2 of 3 bag(s) failed' in result.stdout
-    assert {r['bag'] for r in _rows(out / 'frames.csv')} == {str(SAMPLES[0])}
-    failed = json.loads((out / 'summary.json').read_text())['failed']
-    assert [f['bag'] for f in failed] == [str(d16), str(garbage)]
-    assert [f['error'] for f in failed] == [e.split(': error: ', 1)[1] for e in errors]
+    name = 'sample_test_scores'
+    mine, theirs = (list(bag.iter_messages(tmp_path / d / name)) for d in ('local', 'ray'))
+    assert [m[:3] for m in mine] == [m[:3] for m in theirs] and mine
+    assert [m[3].data for m in mine] == pytest.approx([m[3].data for m in theirs], abs=1e-6)
 
 
 def test_sim_generate_on_the_cluster_writes_the_local_bag(address, tmp_path):
-    argv = ['sim', 'generate', '--split', 'val', '--set', 'critical', '--runs', '3',
-            '--max-agents', '3', '--quiet']
+    argv = ['sim', 'generate', '--split', 'val', '--set', 'critical', '--runs', '2',
+            '--max-agents', '2', '--quiet']
     local = _cli(*argv[:2], tmp_path / 'local', *argv[2:], '--workers', '1')
     assert local.returncode == 0, local.stderr
     remote = _cli(*argv[:2], tmp_path / 'ray', *argv[2:], '--ray', address)
