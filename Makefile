@@ -10,7 +10,7 @@ TORCH_STAMP := $(VENV)/.installed-torch
 RUN_STAMP := $(VENV)/.installed-run
 TEST_STAMP := $(VENV)/.installed-test
 
-.PHONY: setup demo test lint clean
+.PHONY: setup demo test test-all lint clean
 
 setup: $(TEST_STAMP)
 
@@ -35,7 +35,12 @@ demo: $(RUN_STAMP)
 lint: $(TEST_STAMP)
 	$(PY) -m flake8 riskmonitor_ros riskmonitor_bench test benchmarks scripts setup.py
 
+# `make test` is what CI runs; the few tests marked `slow` (bench paper --quick, the Ray
+# cluster, a second demo run, the live planner) take minutes each on 2 cores: `make test-all`.
 test: lint
+	$(PY) -m pytest -q -n 2 --dist loadgroup -m 'not slow' test
+
+test-all: lint
 	$(PY) -m pytest -q -n 2 --dist loadgroup test
 
 clean:

@@ -3,7 +3,10 @@ import json
 import subprocess
 import sys
 
+import pytest
 from ros_harness import next_domain_id, ros_env
+
+pytestmark = pytest.mark.slow  # 6 min alone on a 2-core EPYC: `make test-all`
 
 FUSED = 'RiskMonitor + geometry'
 METHODS = {'RiskMonitor', 'LP-FCN', 'RBD', 'RBD (all modes)', 'GMM', 'MC Dropout', FUSED}

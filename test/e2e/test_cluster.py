@@ -18,7 +18,9 @@ from riskmonitor_ros.cli.main import main
 from riskmonitor_ros.resources import DEFAULT_CHECKPOINT, SOURCE_BAGS
 
 ray = pytest.importorskip('ray')  # the cluster extra: in the test extra, so CI has it
-pytestmark = pytest.mark.xdist_group('ray')  # one cluster for the module, in one xdist worker
+# One cluster for the module, in one xdist worker; a Ray cluster and its workers' start cost
+# minutes on a 2-core machine, so the module is in `make test-all`, not `make test`.
+pytestmark = [pytest.mark.xdist_group('ray'), pytest.mark.slow]
 SAMPLES = [SOURCE_BAGS / 'sample_test', SOURCE_BAGS / 'sample_train']
 TOPICS = bag.TOKEN_TOPICS + bag.PREDICTION_TOPICS + (bag.COLLISION_LOSS_STEPS_TOPIC,)
 

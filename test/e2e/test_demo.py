@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from ros_harness import next_domain_id, ros_env
 
 from riskmonitor_ros import bag, dataset, fusion, recipe, resources
@@ -43,10 +44,12 @@ def _rescore(rows, precision):
 def test_demo_on_the_bundled_bags_and_checkpoint(tmp_path, without_sim_extra):
     # As `make demo` on a fresh clone: the 'sim' extra (highway-env, scipy) is not installed.
     # At --rate 10 (20 frames/s): at 40, on a loaded 2-core machine (load 6), the demo lost
-    # statuses of frames the node had scored (4 runs in 5).
+    # statuses of frames the node had scored (4 runs in 5). The bundled test bag alone (495 of
+    # the 1,428 frames `make demo` plays): the rest is the same code for 45 s more.
     domain = next_domain_id()
     result = subprocess.run(
         [sys.executable, '-m', 'riskmonitor_ros.cli.main', 'demo', '--out', str(tmp_path),
+         '--bags', str(resources.SOURCE_BAGS / 'sample_test'),
          '--rate', '10', '--domain-id', str(domain), '--quiet'],
         env=without_sim_extra(ros_env(domain)), capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
@@ -115,6 +118,7 @@ def _fused_checkpoint(path):
     return path
 
 
+@pytest.mark.slow  # a second demo run, minutes on a 2-core machine: `make test-all`
 def test_demo_compares_the_fused_risk_with_a_fused_checkpoint(tmp_path):
     # The node gets the sample bag's geometry topics too: its fused risks, the token risks
     # beneath and what scored each frame equal offline scoring's (score --geometry auto).

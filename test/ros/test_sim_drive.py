@@ -6,11 +6,14 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
+import pytest
 from ros_harness import Client, diagnostic_values, next_domain_id, ros_env
 from sensor_msgs.msg import Image
 
 from riskmonitor_ros import tokens
 from riskmonitor_bench.sim.drive import NODE, PLANNER_TOPICS, SCENE_GAP_S
+
+pytestmark = pytest.mark.slow  # scenes driven in real time: `make test-all`
 
 
 def _drive(domain, tmp_path, *extra):
