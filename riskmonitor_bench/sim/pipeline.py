@@ -18,7 +18,8 @@ import torch
 
 from riskmonitor_ros import dataset, inference, recipe, training
 from riskmonitor_ros.checkpoint import load_checkpoint
-from riskmonitor_bench.resources import DEFAULT_CHECKPOINT, PLANNER_PATH, SOURCE_BAGS
+from riskmonitor_bench.resources import (DEFAULT_CHECKPOINT, PLANNER_PATH, planner_for,
+                                         SOURCE_BAGS)
 from riskmonitor_bench.sim import generate, scenarios, train_planner
 from riskmonitor_bench.sim.perception import PerceptionConfig, PlannerPerceptionError
 from riskmonitor_bench.sim.planner import load_planner, PlannerConfig, save_planner
@@ -186,9 +187,14 @@ def write_samples(directory, planner_path=PLANNER_PATH, seed=0, workers=2, progr
 
 
 def install_artefacts(out_dir):
-    """Copy a regeneration's planner, checkpoint and sample bags over the committed ones."""
+    """Copy a regeneration's planner, checkpoint and sample bags over the committed ones.
+
+    The planner goes to the bundled planner of the perception it was trained under
+    (resources.PLANNERS): a `uniad` regeneration must not overwrite the `ideal` planner.
+    """
     out = Path(out_dir)
-    shutil.copyfile(out / 'planner.safetensors', PLANNER_PATH)
+    _, info = load_planner(out / 'planner.safetensors')
+    shutil.copyfile(out / 'planner.safetensors', planner_for(planner_perception(info)))
     shutil.copyfile(out / 'default_riskmonitor.safetensors', DEFAULT_CHECKPOINT)
     for sample in sorted((out / 'samples').iterdir()):
         target = SOURCE_BAGS / sample.name

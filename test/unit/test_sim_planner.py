@@ -1,4 +1,6 @@
 """Planner output shapes, featurization, MC Dropout and the self-describing weights file."""
+import shutil
+
 import numpy as np
 import pytest
 import torch
@@ -94,3 +96,25 @@ def test_shipped_planner_loads_and_is_a_few_mb():
     assert (model.cfg.d, model.cfg.n_modes, model.cfg.n_steps) == (256, 6, 6)
     assert resources.PLANNER_PATH.stat().st_size < 8 * 2**20
     assert 'log' in info
+
+
+def test_a_regeneration_installs_its_planner_as_the_bundled_one_of_its_perception(
+        tmp_path, monkeypatch):
+    # A `uniad` regeneration's planner replaces the bundled uniad planner, never the ideal one.
+    from riskmonitor_bench.sim import pipeline
+    out, bundled = tmp_path / 'regen', tmp_path / 'bundled'
+    (out / 'samples' / 'sample_test').mkdir(parents=True)
+    (out / 'samples' / 'sample_test' / 'x.mcap').write_bytes(b'bag')
+    (out / 'default_riskmonitor.safetensors').write_bytes(b'checkpoint')
+    shutil.copyfile(resources.PLANNERS['uniad'], out / 'planner.safetensors')
+    bundled.mkdir()
+    for profile in ('ideal', 'uniad'):
+        (bundled / profile).write_bytes(profile.encode())
+        monkeypatch.setitem(resources.PLANNERS, profile, bundled / profile)
+    monkeypatch.setattr(pipeline, 'DEFAULT_CHECKPOINT', bundled / 'checkpoint')
+    monkeypatch.setattr(pipeline, 'SOURCE_BAGS', bundled / 'bags')
+    pipeline.install_artefacts(out)
+    assert (bundled / 'ideal').read_bytes() == b'ideal'
+    assert (bundled / 'uniad').read_bytes() == (out / 'planner.safetensors').read_bytes()
+    assert (bundled / 'checkpoint').read_bytes() == b'checkpoint'
+    assert (bundled / 'bags' / 'sample_test' / 'x.mcap').read_bytes() == b'bag'
