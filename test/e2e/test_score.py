@@ -146,8 +146,10 @@ def test_bf16_stays_close_to_fp32(files, tmp_path):
     assert np.abs(got - risks).max() > 1e-6  # bf16 arithmetic, not fp32's
 
 
-@pytest.mark.parametrize('workers', ['1', '2'])
-def test_onnxruntime_backend_scores_as_torch(files, tmp_path, workers, capsys):
+def test_onnxruntime_backend_scores_as_torch(files, tmp_path, capsys):
+    # In 2 forked worker processes; --workers 1 runs the same bag_scoring.score_bag in the
+    # parent, which the other tests of this file cover.
+    workers = '2'
     from riskmonitor_ros import onnx_model
     export = tmp_path / 'rm.onnx'
     onnx_model.export(files / 'rm.safetensors', export)
