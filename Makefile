@@ -3,8 +3,7 @@
 # later can pull a CUDA build. The demo needs only the run-time packages; `make test` adds
 # the benchmark world's `sim` extra and the test tools (pytest and pytest-xdist,
 # scikit-learn, flake8, rosbags, colcon), in one pip run on a fresh venv, and runs the tests in
-# two worker processes. --no-compile: pip's byte-compiling of every file of torch and the ROS
-# wheels was most of the set-up; Python compiles the modules it imports, once, instead.
+# two worker processes.
 VENV ?= .venv
 PY := $(VENV)/bin/python
 TORCH_STAMP := $(VENV)/.installed-torch
@@ -18,16 +17,16 @@ setup: $(TEST_STAMP)
 $(TORCH_STAMP):
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q --no-compile torch==2.13.0
+	$(PY) -m pip install -q torch==2.13.0
 	touch $@
 
 $(RUN_STAMP): setup.py $(TORCH_STAMP)
-	$(PY) -m pip install -q --no-compile -e '.[cpu,ros]'
+	$(PY) -m pip install -q -e '.[cpu,ros]'
 	touch $@
 
 # The test extras include the run-time ones, so a fresh `make test` installs once.
 $(TEST_STAMP): setup.py $(TORCH_STAMP)
-	$(PY) -m pip install -q --no-compile -e '.[cpu,ros,sim,test]'
+	$(PY) -m pip install -q -e '.[cpu,ros,sim,test]'
 	touch $(RUN_STAMP) $@
 
 demo: $(RUN_STAMP)

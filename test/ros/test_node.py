@@ -92,7 +92,9 @@ def rig_factory(tmp_path):
 
 @pytest.mark.parametrize('backend,precision,model_file', [
     ('torch', 'fp32', 'safetensors'), ('torch', 'bf16', 'safetensors'),
-    ('onnxruntime', 'fp32', 'onnx'), ('onnxruntime', 'int8', 'safetensors')])
+    # int8 from the fp32 export, quantized by the node at load; a checkpoint exported at load
+    # under onnxruntime is score's test_onnxruntime_backend_scores_as_torch (exported_now).
+    ('onnxruntime', 'fp32', 'onnx'), ('onnxruntime', 'int8', 'onnx')])
 def test_scores_paired_frames_like_the_offline_scorer(rig_factory, tmp_path, backend, precision,
                                                       model_file):
     ckpt = riskmonitor_checkpoint(tmp_path / 'rm.safetensors')
