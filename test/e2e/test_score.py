@@ -149,7 +149,6 @@ def test_bf16_stays_close_to_fp32(files, tmp_path):
 def test_onnxruntime_backend_scores_as_torch(files, tmp_path, capsys):
     # In 2 forked worker processes; --workers 1 runs the same bag_scoring.score_bag in the
     # parent, which the other tests of this file cover.
-    workers = '2'
     from riskmonitor_ros import onnx_model
     export = tmp_path / 'rm.onnx'
     onnx_model.export(files / 'rm.safetensors', export)
@@ -159,7 +158,7 @@ def test_onnxruntime_backend_scores_as_torch(files, tmp_path, capsys):
     rows = {}
     for name, head in runs.items():
         assert main(['score', *head, str(files / 'drives'), str(files / 'unlabelled'),
-                     '--out', str(tmp_path / name), '--workers', workers, '--no-plots',
+                     '--out', str(tmp_path / name), '--workers', '2', '--no-plots',
                      '--quiet']) == 0
         rows[name] = _rows(tmp_path / name / 'frames.csv')
         summary = json.loads((tmp_path / name / 'summary.json').read_text())
