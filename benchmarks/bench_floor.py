@@ -1,7 +1,8 @@
 """The monitor against this machine's floors: every speed figure as a ratio measured in one run.
 
-For each backend and precision the node can run (torch fp32 / bf16, ONNX Runtime fp32 / int8),
-on one thread, with the checkpoint given (default: the bundled one):
+For each backend and precision the node can run (torch fp32 / bf16, bf16 only where the CPU
+has it natively unless --emulated-bf16; ONNX Runtime fp32 / int8), on one thread, with the
+checkpoint given (default: the bundled one):
 
 - model: `RiskScorer.score_all` (what the node calls per frame) at N_a 0, 1, 4, 50, 300, beside
   the GEMM floor of the same run: x @ W, x (N_a, N_m d), W (N_m d, E H), the fuser's first
@@ -37,7 +38,7 @@ from onnx import helper, TensorProto
 import onnxruntime as ort
 import torch
 
-from riskmonitor_ros import dataset, metrics, onnx_model
+from riskmonitor_ros import dataset, inference, metrics, onnx_model
 from riskmonitor_ros.frame_scorer import RiskScorer
 from riskmonitor_ros.resources import DEFAULT_CHECKPOINT, SOURCE_BAGS
 
@@ -234,21 +235,30 @@ def main():
     parser.add_argument('--node', action='store_true', help='also the node through Fast DDS')
     parser.add_argument('--score', action='store_true', help='also offline scoring')
     parser.add_argument('--frames', type=int, default=1000, help='node frames per case')
+    parser.add_argument('--emulated-bf16', action='store_true',
+                        help='time torch bf16 also where the CPU emulates it (no AVX512-BF16 or '
+                             'AMX: many times slower than fp32, and never what precision auto '
+                             'picks there)')
     args = parser.parse_args()
     torch.set_num_threads(1)
     print(f'CPU: {cpu_line()}')
     print(f'torch {torch.__version__}, onnxruntime {ort.__version__}, numpy {np.__version__}; '
           f'checkpoint {args.checkpoint.name}')
+    variants = VARIANTS
+    if inference.resolve_precision('auto', 'cpu') != 'bf16' and not args.emulated_bf16:
+        variants = tuple(v for v in VARIANTS if v != ('torch', 'bf16'))
+        print('torch bf16 skipped: emulated on this CPU (no AVX512-BF16 or AMX); '
+              '--emulated-bf16 times it anyway')
     with tempfile.TemporaryDirectory() as tmp:
         exported = Path(tmp) / 'model.onnx'
         onnx_model.export(args.checkpoint, exported)
         scorers, floors = {}, {}
-        for backend, precision in VARIANTS:
+        for backend, precision in variants:
             path = args.checkpoint if backend == 'torch' else exported
             scorers[backend, precision] = RiskScorer(path, threads=1, precision=precision,
                                                      backend=backend)
         cfg = scorers['torch', 'fp32'].cfg
-        for variant in VARIANTS:
+        for variant in variants:
             floors[variant] = GemmFloor(*variant, cfg.n_modes * cfg.d,
                                         cfg.n_members * cfg.hidden_dim, tmp)
         rows = {} if args.no_model else model_part(scorers, floors, args.rounds, args.per_round)
@@ -259,7 +269,7 @@ def main():
         if rows:
             print('\ntargets: model p50 at N_a <= 4 (ms, target <= 1.0); at N_a 50 / 300 the '
                   'ratio to the floor (target <= 1.25)')
-        for variant in VARIANTS if rows else ():
+        for variant in variants if rows else ():
             small = max(rows[variant, n][0] for n in AGENTS if n <= 4)
             ratios = ' / '.join(f'{rows[variant, n][0] / rows[variant, n][2]:.2f}'
                                 for n in (50, 300))

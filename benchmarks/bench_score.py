@@ -43,7 +43,7 @@ import numpy as np
 import torch
 import zstandard
 
-from riskmonitor_ros import bag, bag_scoring, dataset, inference, tokens
+from riskmonitor_ros import bag, bag_scoring, inference, tokens
 from riskmonitor_ros.checkpoint import save_checkpoint
 from riskmonitor_ros.allocator import keep_freed_memory
 from riskmonitor_ros.cli.main import main as cli_main
@@ -65,8 +65,8 @@ def write_bag(path, frames, quantized=False, seed=0, compression='zstd'):
         x = rng.standard_normal((rows, D), np.float32)
         return (np.round(np.tanh(x) * 16) / 16).astype(np.float32) if quantized else x
 
-    custom = {dataset.META_D: str(D), dataset.META_N_MODES: str(N_MODES),
-              dataset.META_PLANNER: 'random-tokens'}
+    custom = {bag.META_D: str(D), bag.META_N_MODES: str(N_MODES),
+              bag.META_PLANNER: 'random-tokens'}
     with bag.BagWriter(path, custom_data=custom, compression=compression) as writer:
         for i in range(frames):
             writer.write_frame(1_700_000_000 * 10**9 + i * 100_000_000, {

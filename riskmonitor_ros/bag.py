@@ -82,6 +82,10 @@ DEFAULT_QOS = [{
     'history': 'keep_last', 'depth': 10, 'reliability': 'reliable', 'durability': 'volatile',
     'deadline': _INFINITE, 'lifespan': _INFINITE, 'liveliness': 'automatic',
     'liveliness_lease_duration': _INFINITE, 'avoid_ros_namespace_conventions': False}]
+# custom_data keys a token bag uses to describe the planner that produced it.
+META_D = 'riskmonitor.d'
+META_N_MODES = 'riskmonitor.n_modes'
+META_PLANNER = 'riskmonitor.planner'
 
 
 class BagError(Exception):

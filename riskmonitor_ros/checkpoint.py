@@ -14,6 +14,7 @@ from safetensors.torch import save_file
 import torch
 
 from riskmonitor_ros.calibration import Calibration
+from riskmonitor_ros.errors import CheckpointError  # raised here; defined without torch
 from riskmonitor_ros.fusion import Fusion
 from riskmonitor_ros.model import build_model, ModelConfig
 from riskmonitor_ros.shift import ShiftModel
@@ -24,10 +25,6 @@ SHIFT_PREFIX = 'shift.'  # tensors of the shift score, beside the weights
 # Untrusted files: the safetensors header (tensor table and the record) may declare at most
 # this before it is read; the bundled checkpoint's is under 64 KiB.
 MAX_HEADER_BYTES = 16 * 2**20
-
-
-class CheckpointError(Exception):
-    """A checkpoint file that cannot be used; the message names the file and the reason."""
 
 
 @dataclass

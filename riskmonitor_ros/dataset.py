@@ -12,13 +12,9 @@ import numpy as np
 import torch
 
 from riskmonitor_ros import bag, tokens
+from riskmonitor_ros.bag import META_D, META_N_MODES  # defined with the bag format
 from riskmonitor_ros.brake import SEQUENCE_GAP_S
 from riskmonitor_ros.model import check_horizon_steps
-
-# custom_data keys a token bag uses to describe the planner that produced it.
-META_D = 'riskmonitor.d'
-META_N_MODES = 'riskmonitor.n_modes'
-META_PLANNER = 'riskmonitor.planner'
 
 
 @dataclass

@@ -12,6 +12,7 @@ import numpy as np
 
 from riskmonitor_ros import (bag, calibration, checkpoint, dataset, fusion, metrics, shift,
                              thresholds, training)
+from riskmonitor_ros.errors import RecipeError  # raised here; defined without torch
 from riskmonitor_ros.inference import inference_model
 from riskmonitor_ros.model import INPUTS, ModelConfig
 
@@ -20,10 +21,6 @@ from riskmonitor_ros.model import INPUTS, ModelConfig
 DEFAULT_HORIZON_STEPS = (2, 4, 6)
 # What the record keeps of a horizon's validation metrics.
 HORIZON_METRICS = ('frames', 'positives', 'auroc', 'ap', 'ece')
-
-
-class RecipeError(ValueError):
-    """The frames cannot make a checkpoint under this recipe (one line, for the user)."""
 
 
 @dataclass

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from riskmonitor_ros import bag, dataset
+from riskmonitor_ros import bag
 
 PLANNER_NAME = 'synthetic-tokens'
 FRAME_PERIOD_NS = 100_000_000  # 10 Hz planner frames
@@ -87,9 +87,9 @@ def generate_frames(spec):
 def write_bag(path, spec, overwrite=False):
     """Write a synthetic token bag and return the number of frames written."""
     custom = {
-        dataset.META_PLANNER: PLANNER_NAME,
-        dataset.META_D: str(spec.d),
-        dataset.META_N_MODES: str(spec.n_modes),
+        bag.META_PLANNER: PLANNER_NAME,
+        bag.META_D: str(spec.d),
+        bag.META_N_MODES: str(spec.n_modes),
         'riskmonitor.synthetic_seed': str(spec.seed),
     }
     count = 0

@@ -12,6 +12,7 @@ test/ros/test_faults.py runs each at a small count in CI. The recorder's faults 
 full) are in `recording_faults`.
 """
 import array
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 import os
 import signal
@@ -104,8 +105,8 @@ class Planner:
         self.node = Node(name, context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
-        self.plan_pub = self.node.create_publisher(Image, plan, 10)
-        self.motion_pub = self.node.create_publisher(Image, motion, 10)
+        self.topics = (plan, motion)
+        self.set_depth(10)
         self.brakes, self.sent, self.scored, self.diag = [], {}, {}, {}
         self.node.create_subscription(Bool, '/riskmonitor/brake', self._on_brake, 100)
         self.node.create_subscription(DiagnosticArray, '/riskmonitor/status', self._on_status,
@@ -113,6 +114,14 @@ class Planner:
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag,
                                       status_qos)
         self.stamp, self.rng = 1_700_000_000_000_000_000, np.random.default_rng(0)
+
+    def set_depth(self, depth):
+        """(Re)create the token publishers with a history of `depth` messages."""
+        for pub in (getattr(self, 'plan_pub', None), getattr(self, 'motion_pub', None)):
+            if pub is not None:
+                self.node.destroy_publisher(pub)
+        self.plan_pub, self.motion_pub = (self.node.create_publisher(Image, topic, depth)
+                                          for topic in self.topics)
 
     def _on_brake(self, msg):
         self.brakes.append((time.monotonic(), bool(msg.data)))
@@ -239,10 +248,24 @@ class Rig:
     def start_node(self, **params):
         """Start riskmonitor_node (node_process); wait until it reports."""
         node = self.node_process(**params)
+        self.planner.diag = {}  # a report of a node stopped before does not count
         if not self.planner.ready():
             node.stop()
             raise RuntimeError(f'the node did not come up: {node.log_tail()}')
         return node
+
+    @contextmanager
+    def queues(self, depth):
+        """Run the node (`qos_depth`) and the planner's publishers with `depth`-message queues."""
+        self.node.stop()
+        self.planner.set_depth(depth)
+        self.node = self.start_node(qos_depth=depth)
+        try:
+            yield
+        finally:
+            self.node.stop()
+            self.planner.set_depth(10)
+            self.node = self.start_node()
 
     def __enter__(self):
         self.node = self.start_node()
@@ -351,19 +374,25 @@ def run_injected(rig, name, repeat):
 
 
 def burst(rig, repeat, seconds=60.0, factor=10):
-    """Frames at `factor` x the planner's 10 Hz for `seconds`, between healthy seconds."""
+    """Frames at `factor` x the planner's 10 Hz for `seconds`, between healthy seconds.
+
+    The node and the planner's publishers keep one second of the burst's messages (qos_depth
+    10 x factor), as a planner publishing at that rate should configure them: the default 10
+    is 0.1 s at 100 Hz, less than a loaded machine can stall the node or the planner.
+    """
     p = rig.planner
     out = Outcome(f'burst at {factor}x the rate for {seconds:g} s', repeat)
-    start, normal, fast, false_brakes = p.counters(), [], [], 0
-    for _ in range(repeat):
-        normal += p.feed(1.0)
-        t0 = time.monotonic()
-        fast += p.feed(seconds, period_s=PERIOD_S / factor)
-        false_brakes += p.brakes_between(t0, time.monotonic())
-        normal += p.feed(1.0)
-        p.spin(0.3)
-        out.alive &= rig.node.exited() is None
-    out.counters = p.counters_since(start)
+    with rig.queues(10 * factor):
+        start, normal, fast, false_brakes = p.counters(), [], [], 0
+        for _ in range(repeat):
+            normal += p.feed(1.0)
+            t0 = time.monotonic()
+            fast += p.feed(seconds, period_s=PERIOD_S / factor)
+            false_brakes += p.brakes_between(t0, time.monotonic())
+            normal += p.feed(1.0)
+            p.spin(0.3)
+            out.alive &= rig.node.exited() is None
+        out.counters = p.counters_since(start)
     out.lost = p.lost(normal + fast)
     out.figures = {'sent': len(normal) + len(fast), 'burst_frames': len(fast),
                    'false_brakes': false_brakes}

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from riskmonitor_ros import bag, dataset, planner_tap
+from riskmonitor_ros import bag, planner_tap
 from riskmonitor_bench.sim import scenarios
 from riskmonitor_bench.sim.controller import ControllerConfig
 from riskmonitor_bench.sim.episode import run_episode
@@ -281,8 +281,8 @@ def write_runs(path, results, planner_path, custom_data=None, overwrite=False, p
             stamp += RUN_GAP_NS
             runs.append(meta)
         writer.custom_data.update({
-            dataset.META_PLANNER: PLANNER_NAME, dataset.META_D: str(model.cfg.d),
-            dataset.META_N_MODES: str(model.cfg.n_modes),
+            bag.META_PLANNER: PLANNER_NAME, bag.META_D: str(model.cfg.d),
+            bag.META_N_MODES: str(model.cfg.n_modes),
             META_PLANNER_CONFIG: json.dumps(planner_config, sort_keys=True),
             META_RUNS: json.dumps(runs), **(custom_data or {})})
     finally:

@@ -6,68 +6,79 @@ The monitor's verbs live in this package. Other packages add theirs through the
 imports it.
 """
 import argparse
+import importlib
 from importlib.metadata import entry_points
 import sys
 
 from riskmonitor_ros.bag import BagError
-from riskmonitor_ros.checkpoint import CheckpointError
 from riskmonitor_ros.cluster import ClusterError
 from riskmonitor_ros.cli import args as argtypes
-from riskmonitor_ros.cli import demo as demo_verb
-from riskmonitor_ros.cli import eval as eval_verb
-from riskmonitor_ros.cli import export as export_verb
-from riskmonitor_ros.cli import record as record_verb
-from riskmonitor_ros.cli import replay as replay_verb
-from riskmonitor_ros.cli import score as score_verb
-from riskmonitor_ros.cli import train as train_verb
-from riskmonitor_ros.cli import watch as watch_verb
+from riskmonitor_ros.errors import CheckpointError, RecipeError
 from riskmonitor_ros.extras import MissingExtraError
-from riskmonitor_ros.recipe import RecipeError
 from riskmonitor_ros.thresholds import ThresholdError
 from riskmonitor_ros.tokens import TokenContractError
 
+# {verb: its module}. A verb's module is imported only when the verb runs (all of them for
+# `riskmonitor --help`): most import torch, a few seconds of CPU that `replay`, `record` and
+# `watch` do not need.
 VERBS = {
-    'train': train_verb,
-    'eval': eval_verb,
-    'export': export_verb,
-    'score': score_verb,
-    'watch': watch_verb,
-    'replay': replay_verb,
-    'record': record_verb,
-    'demo': demo_verb,
+    'train': 'riskmonitor_ros.cli.train',
+    'eval': 'riskmonitor_ros.cli.eval',
+    'export': 'riskmonitor_ros.cli.export',
+    'score': 'riskmonitor_ros.cli.score',
+    'watch': 'riskmonitor_ros.cli.watch',
+    'replay': 'riskmonitor_ros.cli.replay',
+    'record': 'riskmonitor_ros.cli.record',
+    'demo': 'riskmonitor_ros.cli.demo',
 }
 VERB_GROUP = 'riskmonitor.verbs'
 
-# Errors of the user's input: one clear line and a non-zero exit, no traceback.
+# Errors of the user's input: one clear line and a non-zero exit, no traceback. Defined in
+# modules that do not import torch.
 USER_ERRORS = (BagError, CheckpointError, ClusterError, TokenContractError, FileExistsError,
                FileNotFoundError, MissingExtraError, RecipeError, ThresholdError)
 
 
-def all_verbs():
-    """Return {name: verb module}: this package's verbs, then those of the entry points."""
-    verbs = dict(VERBS)
+def verb_loaders():
+    """Return {name: function importing its module}: this package's verbs, then entry points'."""
+    loaders = {name: (lambda module=module: importlib.import_module(module))
+               for name, module in VERBS.items()}
     for point in sorted(entry_points(group=VERB_GROUP), key=lambda p: p.name):
-        verbs.setdefault(point.name, point.load())
-    return verbs
+        loaders.setdefault(point.name, point.load)
+    return loaders
 
 
-def build_parser():
-    """Return the argument parser with every verb."""
+def all_verbs():
+    """Return {name: verb module} of every verb (each module imported)."""
+    return {name: load() for name, load in verb_loaders().items()}
+
+
+def build_parser(verb=None):
+    """Return the argument parser: of `verb` alone when it is a verb's name, else of every verb.
+
+    With a verb named, only its module is imported.
+    """
+    loaders = verb_loaders()
+    if verb in loaders:
+        loaders = {verb: loaders[verb]}
     parser = argparse.ArgumentParser(
         prog='riskmonitor', description='Collision-risk monitor for end-to-end planners.')
     sub = parser.add_subparsers(dest='verb', metavar='VERB', required=True)
-    for name, module in all_verbs().items():
-        verb = sub.add_parser(name, help=module.HELP, description=module.HELP,
-                              formatter_class=argtypes.HelpFormatter)
-        module.add_arguments(verb)
+    for name, load in loaders.items():
+        module = load()
+        verb_parser = sub.add_parser(name, help=module.HELP, description=module.HELP,
+                                     formatter_class=argtypes.HelpFormatter)
+        module.add_arguments(verb_parser)
         # A verb may name errors of its own users' input (its module's USER_ERRORS).
-        verb.set_defaults(run=module.main, user_errors=getattr(module, 'USER_ERRORS', ()))
+        verb_parser.set_defaults(run=module.main,
+                                 user_errors=getattr(module, 'USER_ERRORS', ()))
     return parser
 
 
 def main(argv=None):
     """Run the command line; return the exit code."""
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(argv[0] if argv else None).parse_args(argv)
     try:
         return args.run(args)
     except USER_ERRORS + tuple(args.user_errors) as err:

@@ -4,7 +4,7 @@ import signal
 import sys
 import time
 
-from riskmonitor_ros import bag, dataset
+from riskmonitor_ros import bag
 from riskmonitor_ros.cli import args as argtypes
 from riskmonitor_ros.ros_context import ros_session
 
@@ -59,9 +59,9 @@ def main(args):
 
     custom = dict(args.custom)
     if args.n_modes:
-        custom[dataset.META_N_MODES] = str(args.n_modes)
+        custom[bag.META_N_MODES] = str(args.n_modes)
     if args.planner:
-        custom[dataset.META_PLANNER] = args.planner
+        custom[bag.META_PLANNER] = args.planner
     writer = bag.BagWriter(args.out, custom_data=custom, overwrite=args.overwrite,
                            chunk_size=args.chunk_size, compression=args.compression)
     stop = []

@@ -195,6 +195,33 @@ def test_console_script_help():
     assert '--ensemble' in out and '(default: 4)' in out
 
 
+def test_a_verb_loads_its_own_module_only_and_the_ros_tools_start_without_torch():
+    # replay, record and watch are started in every launch and test: torch (seconds of CPU at
+    # import) is for the verbs that run a model, and `riskmonitor --help` still lists them all.
+    code = """if True:
+        import sys
+        from riskmonitor_ros.cli.main import main
+        for verb in ('replay', 'record', 'watch'):
+            try:
+                main([verb, '--help'])
+            except SystemExit as done:
+                assert done.code == 0
+        print('TORCH' if 'torch' in sys.modules else 'NO TORCH')
+        print(sorted(m for m in sys.modules if m.startswith('riskmonitor_ros.cli.')))
+        main(['--help'])"""
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            timeout=120)
+    out = result.stdout
+    assert result.returncode == 0, result.stderr
+    assert 'usage: riskmonitor replay' in out and 'usage: riskmonitor watch' in out
+    assert 'NO TORCH' in out
+    assert "'riskmonitor_ros.cli.replay'" in out and "'riskmonitor_ros.cli.train'" not in out
+    verbs = out.split('usage: riskmonitor [-h] VERB')[1]  # the last, whole help lists every verb
+    for verb in ('train', 'eval', 'export', 'score', 'watch', 'replay', 'record', 'demo',
+                 'sim', 'bench'):
+        assert f'\n    {verb} ' in verbs, verb
+
+
 @pytest.mark.parametrize('verb', [('score',), ('sim', 'run'), ('sim', 'regenerate'),
                                   ('bench', 'paper')])
 def test_help_shows_defaults_but_never_none(verb, capsys):
@@ -226,13 +253,12 @@ def test_eval_reports_auroc_per_time_to_collision_horizon(tmp_path, capsys):
     # 1, 2 and 3 s horizons: eval reports each horizon's frames, collisions and AUROC.
     import torch
 
-    from riskmonitor_ros import dataset as dataset_mod
     from riskmonitor_ros.checkpoint import save_checkpoint
     from riskmonitor_ros.model import build_model, ModelConfig
 
     rng = np.random.default_rng(0)
     d, n_modes, steps = 16, 3, []
-    custom = {dataset_mod.META_D: str(d), dataset_mod.META_N_MODES: str(n_modes)}
+    custom = {bag.META_D: str(d), bag.META_N_MODES: str(n_modes)}
     with bag.BagWriter(tmp_path / 'steps', custom_data=custom) as w:
         for i in range(40):
             step = np.zeros(6, np.float32)

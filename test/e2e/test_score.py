@@ -8,7 +8,7 @@ from PIL import Image
 import pytest
 import torch
 
-from riskmonitor_ros import (bag, bag_scoring, brake, dataset, metrics, scoring_workers,
+from riskmonitor_ros import (bag, bag_scoring, brake, metrics, scoring_workers,
                              synthetic)
 from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint
 from riskmonitor_ros.allocator import keep_freed_memory
@@ -23,7 +23,7 @@ def files(tmp_path_factory):
     root = tmp_path_factory.mktemp('score')
     spec = synthetic.SyntheticSpec(d=D, sequences=8, frames_per_sequence=12, seed=2)
     synthetic.write_bag(root / 'drives', spec)
-    with bag.BagWriter(root / 'unlabelled', custom_data={dataset.META_N_MODES: '6'}) as writer:
+    with bag.BagWriter(root / 'unlabelled', custom_data={bag.META_N_MODES: '6'}) as writer:
         for stamp, tensors in synthetic.generate_frames(spec):
             del tensors[bag.COLLISION_LOSS_TOPIC]
             writer.write_frame(stamp, tensors)
@@ -221,7 +221,7 @@ def test_batches_are_the_frames_zero_padded(tmp_path):
     rng = np.random.default_rng(3)
     agents = [2, 0, 5, 1, 1, 0, 3, 7, 2, 2, 0, 4, 6, 1]  # capacity grows; batches compact
     path = tmp_path / 'agents'
-    with bag.BagWriter(path, custom_data={dataset.META_N_MODES: '6'}) as writer:
+    with bag.BagWriter(path, custom_data={bag.META_N_MODES: '6'}) as writer:
         for i, n in enumerate(agents):
             writer.write_frame(10**18 + i * 10**8, {
                 bag.PLAN_TOKEN_TOPIC: rng.standard_normal((1, D)).astype(np.float32),

@@ -58,8 +58,8 @@ def test_bag_holds_every_topic_with_consistent_shapes(small_bag):
 def test_custom_data_records_planner_and_runs(small_bag):
     path, summary = small_bag
     custom = bag.read_info(path).custom_data
-    assert custom[dataset.META_PLANNER] == generate.PLANNER_NAME
-    assert (custom[dataset.META_D], custom[dataset.META_N_MODES]) == ('256', '6')
+    assert custom[bag.META_PLANNER] == generate.PLANNER_NAME
+    assert (custom[bag.META_D], custom[bag.META_N_MODES]) == ('256', '6')
     config = json.loads(custom[generate.META_PLANNER_CONFIG])
     assert config['model']['d'] == 256 and config['perception']['max_agents'] == 3
     runs = json.loads(custom[generate.META_RUNS])
@@ -108,7 +108,7 @@ def test_same_seed_gives_identical_bags_whatever_the_workers(small_bag, tmp_path
 def test_committed_sample_bags_are_sim_bags_of_disjoint_scenes(name):
     path = REPO / 'bags' / name
     custom = bag.read_info(path).custom_data
-    assert custom[dataset.META_PLANNER] == generate.PLANNER_NAME
+    assert custom[bag.META_PLANNER] == generate.PLANNER_NAME
     runs = json.loads(custom[generate.META_RUNS])
     assert {r['scenario_type'] for r in runs} == {'stationary', 'frontal', 'side', 'nominal'}
     data = dataset.load_dataset([path])

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from riskmonitor_ros import bag, bag_parts, brake, dataset, bag_scoring, scoring_workers, synthetic
+from riskmonitor_ros import bag, bag_parts, brake, bag_scoring, scoring_workers, synthetic
 from riskmonitor_ros.checkpoint import save_checkpoint, load_checkpoint
 from riskmonitor_ros.model import build_model, ModelConfig
 
@@ -20,7 +20,7 @@ def _frames(seed=0):
 def _write(path, messages, chunk_size=6000):
     """Write (stamp, topic, array) messages in order, in small chunks that cut frames, logged
     in that order (as a recorder logs arrivals)."""
-    with bag.BagWriter(path, custom_data={dataset.META_N_MODES: '6'},
+    with bag.BagWriter(path, custom_data={bag.META_N_MODES: '6'},
                        chunk_size=chunk_size) as writer:
         for k, (stamp, topic, array) in enumerate(messages):
             writer.write_array(topic, array, stamp, log_time_ns=10**18 + k * 10**6)

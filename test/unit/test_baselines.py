@@ -221,7 +221,7 @@ def _output(n_agents, rng):
 
 def _write_bag(path, stamps_s, runs=None, drop=None):
     """Write a token bag of random frames at stamps_s; `drop` = (frame, topic) to leave out."""
-    custom = {dataset.META_N_MODES: '2', dataset.META_D: '16'}
+    custom = {bag.META_N_MODES: '2', bag.META_D: '16'}
     if runs is not None:
         custom[generate.META_RUNS] = json.dumps(runs)
     rng = np.random.default_rng(0)

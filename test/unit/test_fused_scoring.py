@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from riskmonitor_ros import (bag, bag_parts, bag_scoring, dataset, fused_scoring, fusion,
+from riskmonitor_ros import (bag, bag_parts, bag_scoring, fused_scoring, fusion,
                              scoring_workers, synthetic)
 from riskmonitor_ros.brake import BrakePolicy, BrakeSettings
 from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint
@@ -41,7 +41,7 @@ def _write(path, without=(), bad=(), chunk_size=None, sequences=6):
                                    frames_per_sequence=10, seed=4)
     rng = np.random.default_rng(0)
     kwargs = {} if chunk_size is None else {'chunk_size': chunk_size}
-    with bag.BagWriter(path, custom_data={dataset.META_N_MODES: str(N_MODES)},
+    with bag.BagWriter(path, custom_data={bag.META_N_MODES: str(N_MODES)},
                        **kwargs) as writer:
         for i, (stamp, tensors) in enumerate(synthetic.generate_frames(spec)):
             n_agents = tensors[bag.MOTION_TOKENS_TOPIC].shape[0] // N_MODES

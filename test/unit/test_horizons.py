@@ -103,7 +103,7 @@ def _timed_dataset(frames, seed, first_step=None):
 def _write_bag(path, rows, with_steps=None, loss=None, seed=0):
     """Write a token bag of one frame per per-step loss row; the loss is the row's sum."""
     rng = np.random.default_rng(seed)
-    custom = {dataset.META_D: D, dataset.META_N_MODES: N_MODES}
+    custom = {bag.META_D: D, bag.META_N_MODES: N_MODES}
     with bag.BagWriter(path, custom) as writer:
         for i, row in enumerate(rows):
             row = np.asarray(row, np.float32).reshape(1, -1)
