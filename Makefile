@@ -9,6 +9,7 @@ PY := $(VENV)/bin/python
 TORCH_STAMP := $(VENV)/.installed-torch
 RUN_STAMP := $(VENV)/.installed-run
 TEST_STAMP := $(VENV)/.installed-test
+ALL_STAMP := $(VENV)/.installed-all
 
 .PHONY: setup demo test test-all lint clean
 
@@ -29,6 +30,11 @@ $(TEST_STAMP): setup.py $(TORCH_STAMP)
 	$(PY) -m pip install -q -e '.[cpu,ros,sim,test]'
 	touch $(RUN_STAMP) $@
 
+# Ray (the cluster extra) for the cluster tests, which only `make test-all` runs.
+$(ALL_STAMP): setup.py $(TEST_STAMP)
+	$(PY) -m pip install -q -e '.[cpu,ros,sim,test,cluster]'
+	touch $@
+
 demo: $(RUN_STAMP)
 	$(VENV)/bin/riskmonitor demo --out out/demo
 
@@ -40,7 +46,7 @@ lint: $(TEST_STAMP)
 test: lint
 	$(PY) -m pytest -q -n 2 --dist loadgroup -m 'not slow' test
 
-test-all: lint
+test-all: lint $(ALL_STAMP)
 	$(PY) -m pytest -q -n 2 --dist loadgroup test
 
 clean:

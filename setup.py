@@ -66,7 +66,8 @@ setup(
         'cluster': CLUSTER,
         # `riskmonitor watch --foxglove`: the live topics and the scene in the Foxglove app.
         'viz': VIZ,
-        'test': SIM + ONNX + CLUSTER + VIZ + [
+        # Without the cluster extra (Ray, 250 MB): its tests are `slow`, `make test-all` adds it.
+        'test': SIM + ONNX + VIZ + [
             'websockets>=12',  # the Foxglove server's test client
             'hypothesis>=6.100',  # the fuzz properties (test/unit/test_fuzz.py)
             'pytest>=7', 'pytest-xdist>=3.5', 'scikit-learn>=1.3', 'flake8>=6', 'rosbags>=0.11',

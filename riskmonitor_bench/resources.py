@@ -8,6 +8,12 @@ PLANNER_PATH = Path(__file__).resolve().parent / 'data' / 'planner.safetensors'
 # (`riskmonitor sim train-planner --perception P`).
 PLANNERS = {'ideal': PLANNER_PATH,
             'uniad': Path(__file__).resolve().parent / 'data' / 'planner_uniad.safetensors'}
+# The world of the bundled checkpoint and sample bags: their tokens are those of this
+# profile's planner, and the checkpoint reads no other planner's. `uniad`: the world a
+# learned planner lives in, where the fused monitor is the best on validation
+# (docs/evaluation.md). The `sim` verbs run in it unless told otherwise.
+DEFAULT_PERCEPTION = 'uniad'
+DEFAULT_PLANNER = PLANNERS[DEFAULT_PERCEPTION]
 
 
 def planner_for(profile):
@@ -19,4 +25,5 @@ def planner_for(profile):
     return PLANNERS[profile]
 
 
-__all__ = ['DEFAULT_CHECKPOINT', 'PLANNER_PATH', 'PLANNERS', 'planner_for', 'SOURCE_BAGS']
+__all__ = ['DEFAULT_CHECKPOINT', 'DEFAULT_PERCEPTION', 'DEFAULT_PLANNER', 'PLANNER_PATH',
+           'PLANNERS', 'planner_for', 'SOURCE_BAGS']

@@ -353,6 +353,9 @@ def main(args=None):
         rclpy.logging.get_logger('riskmonitor').fatal(str(err))
         rclpy.try_shutdown()
         return 1
+    except KeyboardInterrupt:  # Ctrl-C while starting: a stop, as in spin
+        rclpy.try_shutdown()
+        return 0
     spin(node)
     return 0
 

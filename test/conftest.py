@@ -13,6 +13,12 @@ import os
 
 import pytest
 
+# riskmonitor_node processes fork from a server that imported the node once (node_process.py):
+# about 70 node starts, 3 s of CPU each for torch's import alone on a 2-core AMD EPYC. The
+# production start, `python -m riskmonitor_ros.node`, is what the tests that run that command
+# themselves see (test_node's bad checkpoint, backend and precision tests).
+os.environ.setdefault('RISKMONITOR_NODE_START', 'fork')
+
 LONGEST_FIRST = ('test_bench_paper.py', 'test_demo.py')
 
 

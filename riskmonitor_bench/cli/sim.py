@@ -32,14 +32,16 @@ def _common(parser, planner=True):
 
 
 def _perception_arg(parser):
-    parser.add_argument('--perception', type=perception_name, default='ideal',
+    parser.add_argument('--perception', type=perception_name,
+                        default=resources.DEFAULT_PERCEPTION,
                         metavar='{' + ','.join(PROFILES) + ',level:L}',
                         help="the perception stack's errors: 'ideal' (a mature stack: few "
                              "misses, small noise), 'uniad' (set from UniAD's published "
                              'nuScenes tracking figures: misses with range and occlusion, '
                              'tracked velocities, identity switches; docs/benchmark_world.md) '
                              "or 'level:L' of the perception sweep (0 ideal, 1 uniad, 2 twice "
-                             "uniad's errors)")
+                             "uniad's errors). The default is the world of the bundled "
+                             'checkpoint and sample bags')
 
 
 def _perception(args):
@@ -127,7 +129,8 @@ def add_arguments(parser):
                             "this regeneration makes (same planner, seed, scenes, run seeds), "
                             "e.g. an interrupted run's or `bench paper`'s data bags")
     regen.add_argument('--install', action='store_true',
-                       help='copy planner, checkpoint and sample bags over the committed ones')
+                       help='copy planner, checkpoint and sample bags over the committed ones '
+                            '(a regeneration of the bundled checkpoint\'s world only)')
     regen.add_argument('--fuse-geometry', choices=FUSE_CHOICES, default='auto',
                        help="fit the fused monitor (tokens stacked with the planner's geometric "
                             "risks) into the checkpoint: auto keeps it only when its "

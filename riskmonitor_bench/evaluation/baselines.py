@@ -18,7 +18,7 @@ from riskmonitor_ros import geometry
 from riskmonitor_ros.fusion import SIGMA0_GRID  # the node's fused monitor uses the same
 from riskmonitor_ros.metrics import average_precision
 from riskmonitor_bench.sim import labels
-from riskmonitor_bench.resources import PLANNER_PATH
+from riskmonitor_bench.resources import DEFAULT_PLANNER
 from riskmonitor_bench.sim.planner import AGENT_FEATURES, load_planner, STEP_SCALE_M
 
 CHUNK_FRAMES = 1024  # frames per padded batch: a few MB at N_a = 16
@@ -174,13 +174,14 @@ class MCDropout:
     deterministic; so K stochastic passes of plan_head on the stored plan token are exactly K
     stochastic passes of the whole planner, at a fraction of the cost (cost_per_frame_ms
     measures both). The bags store the plan token at bfloat16 precision, as RiskMonitor reads
-    it. Passes are seeded per score call, so the scores are deterministic.
+    it. Passes are seeded per score call, so the scores are deterministic. planner_path: the
+    planner that made the frames' plan tokens (default that of the sample bags).
     """
 
     name = 'mc_dropout'
     is_probability = False
 
-    def __init__(self, planner_path=PLANNER_PATH, k=10, seed=0, dropout=None):
+    def __init__(self, planner_path=DEFAULT_PLANNER, k=10, seed=0, dropout=None):
         if k < 2:
             raise ValueError(f'MC Dropout needs k >= 2 passes for a covariance, got {k}')
         self.model, _ = load_planner(planner_path)

@@ -18,9 +18,9 @@ from riskmonitor_ros.brake import BrakeSettings
 from riskmonitor_bench.evaluation import baselines
 from riskmonitor_bench.sim import policies, scenarios
 from riskmonitor_bench.sim.episode import run_episode
-from riskmonitor_bench.sim.perception import PerceptionConfig
+from riskmonitor_bench.sim.perception import PerceptionConfig, perception_profile
 from riskmonitor_bench.sim.generate import imap_pool, run_specs
-from riskmonitor_bench.resources import DEFAULT_CHECKPOINT, PLANNER_PATH
+from riskmonitor_bench.resources import DEFAULT_CHECKPOINT, DEFAULT_PERCEPTION, DEFAULT_PLANNER
 from riskmonitor_bench.sim.planner import load_planner
 from riskmonitor_bench.sim.uopt import PlanOptimizer, UoptSettings
 
@@ -286,8 +286,9 @@ def run_closed_loop(split, set_name, runs_per_scene, policies=POLICIES, checkpoi
     and `threshold` (None: the checkpoint's) fill in (as_spec). brake_settings (default
     BrakeSettings(), the node's) are every row's brake policy, each row at its own threshold;
     uopt (default UoptSettings()) optimises every 'uopt' row's plans. `scenes` (names) keeps
-    only those scenes' runs, with the seeds they have in the whole set; perception (default
-    ideal) is the PerceptionConfig of every run. Returns one record per
+    only those scenes' runs, with the seeds they have in the whole set; perception is the
+    PerceptionConfig of every run. planner_path and perception default to the world of the
+    bundled checkpoint (resources.DEFAULT_PLANNER, DEFAULT_PERCEPTION). Returns one record per
     (row, run), run-major in run_specs order; run_record's and row_fields' fields.
     """
     specs = tuple(as_spec(p, checkpoint, threshold) for p in policies)
@@ -303,8 +304,9 @@ def run_closed_loop(split, set_name, runs_per_scene, policies=POLICIES, checkpoi
         runs = [run for run in runs if run[1] in scenes]
     tasks = [(row, index, scene, run_seed) for index, scene, run_seed in runs
              for row in range(len(specs))]
-    args = (str(planner_path or PLANNER_PATH), specs, brake_settings or BrakeSettings(),
-            uopt or UoptSettings(), (perception or PerceptionConfig()).to_dict())
+    perception = perception or perception_profile(DEFAULT_PERCEPTION)
+    args = (str(planner_path or DEFAULT_PLANNER), specs, brake_settings or BrakeSettings(),
+            uopt or UoptSettings(), perception.to_dict())
     bar = dict(total=len(tasks), desc=f'{split}_{set_name} closed loop', unit='run',
                disable=not progress)
     return list(tqdm(imap_pool(_run, tasks, workers, _init, args), **bar))

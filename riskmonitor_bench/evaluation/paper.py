@@ -382,7 +382,8 @@ def open_loop(bench):
     methods['RBD'] = baselines.RBD()  # the top-scored mode of each agent, as a planner's loss
     methods['RBD (all modes)'] = baselines.RBD(mode='all')  # every mode an agent of its own
     methods['GMM'] = baselines.GMM()
-    methods['MC Dropout'] = baselines.MCDropout(k=s.mc_dropout_k, seed=s.seed)
+    methods['MC Dropout'] = baselines.MCDropout(  # the plan head of this world's planner
+        bench.planner_path, k=s.mc_dropout_k, seed=s.seed)
     # Last: it stacks the monitor and the geometric baselines, fitted before it on val.
     methods[FUSED] = fusion.Fused(methods['RiskMonitor'], methods['RBD (all modes)'],
                                   methods['RBD'], methods['GMM'])

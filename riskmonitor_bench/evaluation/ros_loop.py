@@ -17,9 +17,9 @@ from riskmonitor_ros.ros_context import pick_domain
 from riskmonitor_bench.evaluation.closed_loop import Probe, run_record
 from riskmonitor_bench.sim import scenarios
 from riskmonitor_bench.sim.episode import run_episode
-from riskmonitor_bench.sim.perception import PerceptionConfig
+from riskmonitor_bench.sim.perception import perception_profile
 from riskmonitor_bench.sim.generate import run_specs
-from riskmonitor_bench.resources import DEFAULT_CHECKPOINT, PLANNER_PATH
+from riskmonitor_bench.resources import DEFAULT_CHECKPOINT, DEFAULT_PERCEPTION, DEFAULT_PLANNER
 from riskmonitor_bench.sim.planner import load_planner
 
 POLICY = 'riskmonitor_ros'  # the records' policy name, beside closed_loop's 'riskmonitor'
@@ -33,10 +33,12 @@ def run_ros_closed_loop(split, set_name, runs_per_scene, checkpoint=None, thresh
 
     Same runs, order and record fields as closed_loop.run_closed_loop (policy 'riskmonitor_ros';
     plus the frames' stamps and publish-to-status round trips, ms). checkpoint and planner_path
-    default to the bundled ones, threshold None is the checkpoint's, domain_id None is
+    default to the bundled ones (the planner of the checkpoint's world,
+    resources.DEFAULT_PLANNER), threshold None is the checkpoint's, domain_id None is
     $ROS_DOMAIN_ID or a random one (ros_context.pick_domain);
     `scenes` (names) keeps only those scenes' runs, with the seeds they have in the whole set;
-    perception (default ideal) is the PerceptionConfig of every run. Raises RuntimeError when
+    perception (default the checkpoint's world, resources.DEFAULT_PERCEPTION) is the
+    PerceptionConfig of every run. Raises RuntimeError when
     the node fails, faults or does not answer a frame.
     """
     from riskmonitor_bench.sim.ros_brake import node_process, RosBrakeSource, STATUS_TIMEOUT_S
@@ -50,11 +52,12 @@ def run_ros_closed_loop(split, set_name, runs_per_scene, checkpoint=None, thresh
         specs = [spec for spec in specs if spec[1] in scenes]
     domain_id = pick_domain(domain_id)
     checkpoint = checkpoint or DEFAULT_CHECKPOINT
+    perception = perception or perception_profile(DEFAULT_PERCEPTION)
     previous_threads = torch.get_num_threads()
     torch.set_num_threads(1)  # as closed_loop's workers: the planner computes the same tokens
     records = []
     try:
-        model = load_planner(planner_path or PLANNER_PATH)[0]
+        model = load_planner(planner_path or DEFAULT_PLANNER)[0]
         with node_process(checkpoint, domain_id, threshold=threshold) as node, \
                 RosBrakeSource(domain_id, node=node,
                                timeout_s=status_timeout_s or STATUS_TIMEOUT_S) as source:
@@ -72,13 +75,13 @@ def run_ros_closed_loop(split, set_name, runs_per_scene, checkpoint=None, thresh
     return records
 
 
-def _run_one(index, scene, seed, model, source, perception=None):
+def _run_one(index, scene, seed, model, source, perception):
     """Run one episode braked by the node; return its record with the node's histories."""
     probe = Probe(source)
     source.reset()
     start = time.perf_counter()
     run = run_episode(scene, seed, model, brake_source=probe,
-                      perception_cfg=perception or PerceptionConfig())
+                      perception_cfg=perception)
     record = run_record(POLICY, index, run, probe, time.perf_counter() - start)
     record.update(risks=list(source.risks), brakes=list(source.brakes),
                   stamps_ns=list(source.stamps_ns), round_trip_ms=list(source.round_trip_ms))

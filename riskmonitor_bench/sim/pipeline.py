@@ -18,10 +18,11 @@ import torch
 
 from riskmonitor_ros import dataset, inference, recipe, training
 from riskmonitor_ros.checkpoint import load_checkpoint
-from riskmonitor_bench.resources import (DEFAULT_CHECKPOINT, PLANNER_PATH, planner_for,
-                                         SOURCE_BAGS)
+from riskmonitor_bench.resources import (DEFAULT_CHECKPOINT, DEFAULT_PERCEPTION,
+                                         DEFAULT_PLANNER, planner_for, SOURCE_BAGS)
 from riskmonitor_bench.sim import generate, scenarios, train_planner
-from riskmonitor_bench.sim.perception import PerceptionConfig, PlannerPerceptionError
+from riskmonitor_bench.sim.perception import (PerceptionConfig, perception_profile,
+                                              PlannerPerceptionError)
 from riskmonitor_bench.sim.planner import load_planner, PlannerConfig, save_planner
 
 # Runs per bag at scale 1 (about 27,000 frames in all). Critical runs are shorter (they end
@@ -106,6 +107,8 @@ def regenerate(out_dir, scale=1.0, seed=0, workers=2, planner_epochs=PLANNER_EPO
     fused monitor, as recipe.train_checkpoint's (default 'auto': kept when better on val).
     """
     perception = perception or PerceptionConfig()
+    if install:
+        check_installable(perception.profile)  # now, not after the hours of the run
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figures = {'seed': seed, 'scale': scale, 'perception': perception.profile}
@@ -172,10 +175,14 @@ def train_default_checkpoint(path, bags, epochs=20, seed=0, progress=True, fuse_
     return figures
 
 
-def write_samples(directory, planner_path=PLANNER_PATH, seed=0, workers=2, progress=True,
+def write_samples(directory, planner_path=DEFAULT_PLANNER, seed=0, workers=2, progress=True,
                   perception=None):
-    """Write the small sample bags (all scenario types, few agents); return their summaries."""
-    perception = replace(perception or PerceptionConfig(), max_agents=SAMPLE_MAX_AGENTS)
+    """Write the small sample bags (all scenario types, few agents); return their summaries.
+
+    planner_path and perception default to the world of the bundled sample bags.
+    """
+    perception = replace(perception or perception_profile(DEFAULT_PERCEPTION),
+                         max_agents=SAMPLE_MAX_AGENTS)
     figures = {}
     for split, per_scene in SAMPLE_RUNS.items():
         if per_scene:
@@ -186,14 +193,29 @@ def write_samples(directory, planner_path=PLANNER_PATH, seed=0, workers=2, progr
     return figures
 
 
+def check_installable(profile):
+    """Refuse to install a regeneration of another world than the bundled checkpoint's.
+
+    The bundled checkpoint and sample bags are of one world (resources.DEFAULT_PERCEPTION):
+    the checkpoint reads that world's planner's tokens, the sample bags hold them.
+    """
+    if profile != DEFAULT_PERCEPTION:
+        raise PlannerPerceptionError(
+            f'--install: the bundled checkpoint and sample bags are of the '
+            f'{DEFAULT_PERCEPTION!r} world (resources.DEFAULT_PERCEPTION), not {profile!r}: '
+            f'regenerate under --perception {DEFAULT_PERCEPTION}, or without --install')
+
+
 def install_artefacts(out_dir):
     """Copy a regeneration's planner, checkpoint and sample bags over the committed ones.
 
     The planner goes to the bundled planner of the perception it was trained under
-    (resources.PLANNERS): a `uniad` regeneration must not overwrite the `ideal` planner.
+    (resources.PLANNERS): a `uniad` regeneration must not overwrite the `ideal` planner. Only
+    a regeneration of the bundled checkpoint's world is installed (check_installable).
     """
     out = Path(out_dir)
     _, info = load_planner(out / 'planner.safetensors')
+    check_installable(planner_perception(info))
     shutil.copyfile(out / 'planner.safetensors', planner_for(planner_perception(info)))
     shutil.copyfile(out / 'default_riskmonitor.safetensors', DEFAULT_CHECKPOINT)
     for sample in sorted((out / 'samples').iterdir()):

@@ -11,13 +11,15 @@ import sys
 
 import numpy as np
 import pytest
+import torch
 from sklearn.metrics import average_precision_score, roc_auc_score
 
 from riskmonitor_ros import bag, bag_scoring, dataset, recipe, synthetic, tokens
 from riskmonitor_ros.brake import BrakeSettings
-from riskmonitor_ros.checkpoint import load_checkpoint, read_checkpoint_info
+from riskmonitor_ros.checkpoint import load_checkpoint, read_checkpoint_info, save_checkpoint
+from riskmonitor_ros.model import build_model, ModelConfig
 from riskmonitor_ros.cli.main import main
-from riskmonitor_ros.resources import DEFAULT_CHECKPOINT, SOURCE_BAGS
+from riskmonitor_ros.resources import SOURCE_BAGS
 
 D = 32  # a small planner keeps the tests fast; the code path is the d = 256 one
 
@@ -251,11 +253,6 @@ def test_benchmark_world_without_its_extra_is_one_clear_error(verb, without_sim_
 def test_eval_reports_auroc_per_time_to_collision_horizon(tmp_path, capsys):
     # A bag whose frames carry per-step losses (as the benchmark world's), a checkpoint with
     # 1, 2 and 3 s horizons: eval reports each horizon's frames, collisions and AUROC.
-    import torch
-
-    from riskmonitor_ros.checkpoint import save_checkpoint
-    from riskmonitor_ros.model import build_model, ModelConfig
-
     rng = np.random.default_rng(0)
     d, n_modes, steps = 16, 3, []
     custom = {bag.META_D: str(d), bag.META_N_MODES: str(n_modes)}
@@ -287,6 +284,7 @@ def test_eval_reports_auroc_per_time_to_collision_horizon(tmp_path, capsys):
 
 
 SAMPLE_TRAIN, SAMPLE_TEST = SOURCE_BAGS / 'sample_train', SOURCE_BAGS / 'sample_test'
+SAMPLE_TEST_FRAMES = bag.read_info(SAMPLE_TEST).message_counts[bag.PLAN_TOKEN_TOPIC]
 
 
 @pytest.fixture(scope='module')
@@ -341,8 +339,9 @@ def _score_rows(argv, out):
 
 
 def test_score_applies_the_fused_monitor_as_eval_and_the_node(fused, tmp_path, capsys):
-    # score's risk is the fused one, eval's to 1e-6 (6 decimals in the CSV and the folded
-    # model's rounding); the brake policy runs on it at the fusion's threshold.
+    # score's risk is the fused one, eval's to 1.5e-6 (the CSV's 6 decimals, 5e-7, and the
+    # folded model's rounding against eval's unfolded one, 1e-6); the brake policy runs on it at
+    # the fusion's threshold.
     ckpt, _ = fused
     model, record = load_checkpoint(ckpt)
     data = dataset.load_dataset([SAMPLE_TEST], d=model.cfg.d, n_modes=model.cfg.n_modes)
@@ -355,16 +354,17 @@ def test_score_applies_the_fused_monitor_as_eval_and_the_node(fused, tmp_path, c
         rows, summary = _score_rows([ckpt, SAMPLE_TEST, '--workers', workers],
                                     tmp_path / workers)
         assert [int(r['stamp_ns']) for r in rows] == data.stamp_ns.tolist()
-        np.testing.assert_allclose([float(r['risk']) for r in rows], expected, atol=1e-6,
+        np.testing.assert_allclose([float(r['risk']) for r in rows], expected, atol=1.5e-6,
                                    rtol=0)
         np.testing.assert_allclose([float(r['token_risk']) for r in rows], token_risk,
-                                   atol=1e-6, rtol=0)
+                                   atol=1.5e-6, rtol=0)
         assert {r['inputs'] for r in rows} == {'tokens+geometry'}
         assert [r['brake'] == '1' for r in rows] == brakes.tolist()
-        assert summary['all']['inputs'] == {'tokens+geometry': 495, 'tokens': 0}
+        assert summary['all']['inputs'] == {'tokens+geometry': SAMPLE_TEST_FRAMES, 'tokens': 0}
         assert summary['geometry'] == {'inputs': 'auto', 'fused_threshold': threshold}
     assert brakes.any() and not brakes.all()
-    assert 'inputs (auto): 495 frames tokens+geometry, 0 tokens alone' in capsys.readouterr().out
+    assert (f'inputs (auto): {SAMPLE_TEST_FRAMES} frames tokens+geometry, 0 tokens alone'
+            in capsys.readouterr().out)
     # --geometry off: the tokens alone, as a checkpoint without a fused monitor.
     off, summary = _score_rows([ckpt, SAMPLE_TEST, '--geometry', 'off'], tmp_path / 'off')
     assert 'token_risk' not in off[0] and 'inputs' not in off[0] and 'geometry' not in summary
@@ -377,11 +377,15 @@ def test_score_geometry_required_and_a_bag_without_geometry(fused, bare, tmp_pat
                           'required', '--out', str(tmp_path / 'r'), '--quiet'])
     assert err.startswith('riskmonitor score: error:') and 'bare' in err
     assert '/planner/plan_waypoints' in err and 'required' in err
-    err = _error(capsys, ['score', str(DEFAULT_CHECKPOINT), str(SAMPLE_TEST), '--geometry',
+    tokens_only = tmp_path / 'tokens_only.safetensors'  # the sample bags' width, no fusion
+    torch.manual_seed(0)
+    save_checkpoint(tokens_only, build_model(ModelConfig(d=256, n_modes=6, n_members=1, n_heads=4,
+                                                         ffn_dim=32, hidden_dim=16)), 0.5)
+    err = _error(capsys, ['score', str(tokens_only), str(SAMPLE_TEST), '--geometry',
                           'required', '--out', str(tmp_path / 'r'), '--quiet'])
     assert 'no fused monitor' in err
     # auto: a bag without geometry is scored by the tokens alone, and says so.
     rows, summary = _score_rows([ckpt, bare], tmp_path / 'auto')
     assert {r['inputs'] for r in rows} == {'tokens'}
     assert [r['risk'] for r in rows] == [r['token_risk'] for r in rows]
-    assert summary['all']['inputs'] == {'tokens+geometry': 0, 'tokens': 495}
+    assert summary['all']['inputs'] == {'tokens+geometry': 0, 'tokens': SAMPLE_TEST_FRAMES}

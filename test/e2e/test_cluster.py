@@ -17,7 +17,7 @@ from riskmonitor_ros import bag, cluster, synthetic
 from riskmonitor_ros.cli.main import main
 from riskmonitor_ros.resources import DEFAULT_CHECKPOINT, SOURCE_BAGS
 
-ray = pytest.importorskip('ray')  # the cluster extra: in the test extra, so CI has it
+ray = pytest.importorskip('ray')  # the cluster extra, which `make test-all` installs
 # One cluster for the module, in one xdist worker; a Ray cluster and its workers' start cost
 # minutes on a 2-core machine, so the module is in `make test-all`, not `make test`.
 pytestmark = [pytest.mark.xdist_group('ray'), pytest.mark.slow]
@@ -69,7 +69,8 @@ def test_score_on_the_cluster_gives_the_local_outputs_and_reports_failing_bags(a
     assert len(errors) == 2 and 'd16' in errors[0] and 'garbage.mcap' in errors[1], errors
     assert '2 of 3 bag(s) failed' in remote.stdout
     a, b = _rows(tmp_path / 'local' / 'frames.csv'), _rows(tmp_path / 'ray' / 'frames.csv')
-    assert len(a) == len(b) == 495 and {r['bag'] for r in b} == {str(SAMPLES[0])}
+    frames = bag.read_info(SAMPLES[0]).message_counts[bag.PLAN_TOKEN_TOPIC]
+    assert len(a) == len(b) == frames and {r['bag'] for r in b} == {str(SAMPLES[0])}
     risky = [k for k in a[0] if 'risk' in k]
     for x, y in zip(a, b):
         assert {k: v for k, v in x.items() if k not in risky} == {

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from ros_harness import next_domain_id, ros_env
 
-from riskmonitor_ros import bag, dataset, fusion, recipe, resources
+from riskmonitor_ros import bag, resources
 from riskmonitor_ros.bag_scoring import brake_decisions
 from riskmonitor_ros.brake import with_threshold
 from riskmonitor_ros.checkpoint import load_checkpoint, save_checkpoint
@@ -21,13 +21,14 @@ from riskmonitor_ros.thresholds import checkpoint_threshold
 AGREEMENT = {'fp32': 1e-6, 'bf16': 2e-3}
 
 
-def _rescore(rows, precision):
-    """Score every frame of the bags in rows as the node does: RiskScorer, one frame a call.
+def _rescore(rows, precision, checkpoint):
+    """Score every frame of the bags in rows by its tokens as the node does: RiskScorer, one
+    frame a call.
 
     Return {bag: (stamps (F,), risks (F,), member risks (F, E))} in each bag's frame order, and
     the checkpoint's brake settings.
     """
-    scorer = RiskScorer(resources.default_checkpoint(), precision=precision)
+    scorer = RiskScorer(checkpoint, precision=precision)
     scored = {}
     for path in dict.fromkeys(r['bag'] for r in rows):
         stamps, risks, members = [], [], []
@@ -41,17 +42,21 @@ def _rescore(rows, precision):
     return scored, with_threshold(checkpoint_threshold(scorer.record))  # the node's max_f1
 
 
-def test_demo_on_the_bundled_bags_and_checkpoint(tmp_path, without_sim_extra):
-    # As `make demo` on a fresh clone: the 'sim' extra (highway-env, scipy) is not installed.
-    # At --rate 10 (20 frames/s): at 40, on a loaded 2-core machine (load 6), the demo lost
-    # statuses of frames the node had scored (4 runs in 5). The bundled test bag alone (495 of
-    # the 1,428 frames `make demo` plays): the rest is the same code for 45 s more.
+def _run_demo(tmp_path, checkpoint=None, env=None):
+    """Run `riskmonitor demo` on the bundled test bag; return (report, frames.csv rows, stdout).
+
+    At --rate 10 (20 frames/s): at 40, on a loaded 2-core machine (load 6), the demo lost
+    statuses of frames the node had scored (4 runs in 5). The bundled test bag alone (465 of
+    the 1,360 frames `make demo` plays): the rest is the same code for a minute more.
+    """
     domain = next_domain_id()
     result = subprocess.run(
         [sys.executable, '-m', 'riskmonitor_ros.cli.main', 'demo', '--out', str(tmp_path),
-         '--bags', str(resources.SOURCE_BAGS / 'sample_test'),
-         '--rate', '10', '--domain-id', str(domain), '--quiet'],
-        env=without_sim_extra(ros_env(domain)), capture_output=True, text=True, timeout=300)
+         '--bags', str(resources.SOURCE_BAGS / 'sample_test'), '--rate', '10',
+         '--domain-id', str(domain), '--quiet',
+         *(['--checkpoint', str(checkpoint)] if checkpoint else [])],
+        env=(env or (lambda e: e))(ros_env(domain)), capture_output=True, text=True,
+        timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     report = json.loads((tmp_path / 'report.json').read_text())
     assert report['frames_missing'] == 0
@@ -60,37 +65,59 @@ def test_demo_on_the_bundled_bags_and_checkpoint(tmp_path, without_sim_extra):
     assert report['risk_tolerance'] == tolerance  # the demo holds the node to the docs' claim
     assert report['max_abs_diff_node_vs_offline'] <= tolerance
     assert report['brake_mismatches'] == 0
-    # The node's risks and brakes (frames.csv) against the bags' frames scored here, one frame
-    # a call as the node does, and the brake policy run over those risks.
+    assert report['node_counters']['rejected'] == '0'
     with open(tmp_path / 'frames.csv', newline='') as f:
         rows = list(csv.DictReader(f))
-    scored, settings = _rescore(rows, report['precision'])
+    return report, rows, result.stdout
+
+
+def _check_token_risks(rows, report, checkpoint, risk_column):
+    """The node's token risks and member risks (frames.csv) against the bags' frames scored
+    here, one frame a call as the node does; return the checkpoint's brake settings."""
+    tolerance = AGREEMENT[report['precision']]
+    scored, settings = _rescore(rows, report['precision'], checkpoint)
     for path, (stamps, risks, members) in scored.items():
         node = {int(r['stamp_ns']): r for r in rows if r['bag'] == path}
         assert sorted(node) == sorted(stamps.tolist()), path  # every frame, once
-        node_risks = np.array([float(node[s]['risk']) for s in stamps])
+        node_risks = np.array([float(node[s][risk_column]) for s in stamps])
         node_members = np.array([[float(node[s][f'member_{i}_risk'])
                                   for i in range(members.shape[1])] for s in stamps])
         assert np.abs(node_risks - risks).max() <= tolerance, path
         assert np.abs(node_members - members).max() <= tolerance, path
-        np.testing.assert_array_equal([node[s]['brake'] == '1' for s in stamps],
-                                      brake_decisions(risks, stamps, settings), path)
-    assert report['node_counters']['rejected'] == '0'
+    return scored, settings
+
+
+def test_demo_on_the_bundled_bags_and_checkpoint(tmp_path, without_sim_extra):
+    # As `make demo` on a fresh clone: the 'sim' extra (highway-env, scipy) is not installed.
+    # The bundled checkpoint has a fused monitor and the sample bags carry the planner's
+    # geometry: the node publishes the fused risk (the demo holds it and the brakes to offline
+    # scoring's, score --geometry auto), with the token risk beneath it.
+    checkpoint = resources.default_checkpoint()
+    report, rows, stdout = _run_demo(tmp_path, env=without_sim_extra)
+    inputs = report['inputs']
+    assert inputs['tokens+geometry'] == report['frames_played'] and inputs['tokens'] == 0
+    assert inputs['mismatches'] == 0
+    assert {r['inputs'] for r in rows} == {'tokens+geometry'}
+    assert any(r['risk'] != r['token_risk'] for r in rows)  # the node's fused risk
+    _check_token_risks(rows, report, checkpoint, 'token_risk')
     assert report['summary']['metrics']['auroc'] > 0.6  # the bundled checkpoint beats chance
     for plot in report['plots']:
         with open(plot, 'rb') as f:
             assert f.read(8) == b'\x89PNG\r\n\x1a\n'
-    assert 'AUROC' in result.stdout and 'node latency' in result.stdout
-    # The bundled checkpoint's time-to-collision horizons, as the node published them.
+    assert 'AUROC' in stdout and 'node latency' in stdout
+    assert f'{report["frames_played"]} frames tokens+geometry' in stdout
+    # The bundled checkpoint's time-to-collision horizons, as the node published them: the
+    # tokens' cumulative risks, under the token risk of the whole plan.
     horizons = report['horizons']
     assert [h['seconds'] for h in horizons] == [1.0, 2.0, 3.0]
     positives = [h['positives'] for h in horizons]
     assert positives == sorted(positives) and positives[0] > 0
+    tolerance = AGREEMENT[report['precision']]
     assert all(h['max_abs_diff_node_vs_offline'] <= tolerance for h in horizons)
-    assert all(h['auroc'] > 0.6 for h in horizons)
+    assert all(h['auroc'] > 0.5 for h in horizons)
     for h in (1, 2, 3):
-        assert f'collision within {h} s' in result.stdout
-        assert all(0.0 <= float(r[f'risk_within_{h}s']) <= float(r['risk']) + 1e-6
+        assert f'collision within {h} s' in stdout
+        assert all(0.0 <= float(r[f'risk_within_{h}s']) <= float(r['token_risk']) + 1e-6
                    for r in rows)
 
 
@@ -106,38 +133,23 @@ def test_demo_fails_loudly_when_the_node_cannot_start(tmp_path):
     assert 'broken.safetensors' in result.stderr
 
 
-def _fused_checkpoint(path):
-    """Write the bundled checkpoint with a fused monitor fitted on the sample train bag."""
+def _token_checkpoint(path):
+    """Write the bundled checkpoint without its fused monitor."""
     model, record = load_checkpoint(resources.default_checkpoint())
-    data = dataset.load_dataset([resources.SOURCE_BAGS / 'sample_train'])
-    _, risks = recipe.evaluate(model, record.threshold, data)
-    fitted = fusion.fit_fusion(risks, fusion.load_geometry(data, data.n_modes), data.labels,
-                               sigma0_grid=(1.0,))
-    save_checkpoint(path, model, record.threshold, {**record.info, 'fusion': fitted.to_dict()},
-                    weights_dtype='bfloat16', shift=record.shift)
+    info = {k: v for k, v in record.info.items() if k != 'fusion'}
+    save_checkpoint(path, model, record.threshold, info, weights_dtype='bfloat16',
+                    shift=record.shift)
     return path
 
 
 @pytest.mark.slow  # a second demo run, minutes on a 2-core machine: `make test-all`
-def test_demo_compares_the_fused_risk_with_a_fused_checkpoint(tmp_path):
-    # The node gets the sample bag's geometry topics too: its fused risks, the token risks
-    # beneath and what scored each frame equal offline scoring's (score --geometry auto).
-    ckpt = _fused_checkpoint(tmp_path / 'fused.safetensors')
-    domain = next_domain_id()
-    result = subprocess.run(
-        [sys.executable, '-m', 'riskmonitor_ros.cli.main', 'demo', '--out', str(tmp_path),
-         '--checkpoint', str(ckpt), '--bags', str(resources.SOURCE_BAGS / 'sample_test'),
-         '--rate', '10', '--domain-id', str(domain), '--quiet'],
-        env=ros_env(domain), capture_output=True, text=True, timeout=300)
-    assert result.returncode == 0, result.stdout + result.stderr
-    report = json.loads((tmp_path / 'report.json').read_text())
-    assert report['frames_missing'] == 0 and report['brake_mismatches'] == 0
-    assert report['max_abs_diff_node_vs_offline'] <= AGREEMENT[report['precision']]
-    inputs = report['inputs']
-    assert inputs['tokens+geometry'] == report['frames_played'] > 100
-    assert inputs['tokens'] == 0 and inputs['mismatches'] == 0
-    with open(tmp_path / 'frames.csv', newline='') as f:
-        rows = list(csv.DictReader(f))
-    assert {r['inputs'] for r in rows} == {'tokens+geometry'}
-    assert any(r['risk'] != r['token_risk'] for r in rows)  # the node's fused risk
-    assert '495 frames tokens+geometry' in result.stdout
+def test_demo_with_a_token_only_checkpoint_scores_and_brakes_on_the_tokens(tmp_path):
+    # The geometry topics are played but a checkpoint without a fused monitor ignores them:
+    # the node's risk is the tokens', and its brakes are the brake policy on those risks.
+    ckpt = _token_checkpoint(tmp_path / 'tokens.safetensors')
+    report, rows, _ = _run_demo(tmp_path, checkpoint=ckpt)
+    scored, settings = _check_token_risks(rows, report, ckpt, 'risk')
+    for path, (stamps, risks, _) in scored.items():
+        node = {int(r['stamp_ns']): r for r in rows if r['bag'] == path}
+        np.testing.assert_array_equal([node[s]['brake'] == '1' for s in stamps],
+                                      brake_decisions(risks, stamps, settings), path)

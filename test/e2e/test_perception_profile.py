@@ -48,7 +48,7 @@ def test_perception_stats_command(tmp_path, capsys):
     table = capsys.readouterr().out
     assert 'min_ade_m' in table and 'amota' in table
     record = json.loads(out.read_text())
-    assert record['perception']['profile'] == 'ideal'
+    assert record['perception']['profile'] == resources.DEFAULT_PERCEPTION  # the default world
     assert record['figures']['runs'] == 2 and record['figures']['forecast_agents'] > 0
 
 

@@ -120,7 +120,9 @@ def test_committed_sample_bags_are_sim_bags_of_disjoint_scenes(name):
 
 def test_sim_run_brakes_with_a_checkpoint_through_the_nodes_policy(tmp_path):
     # The same stationary runs with and without the default checkpoint braking: braking
-    # happens, and never makes a run collide that did not collide without it.
+    # happens, never makes a run collide that did not collide without it, and takes speed off
+    # every impact (the default world's stack perceives the obstacle late: in these runs the
+    # brake comes two frames before the impact, too late to stop).
     from riskmonitor_ros.cli.main import main as riskmonitor
 
     summaries = {}
@@ -134,7 +136,10 @@ def test_sim_run_brakes_with_a_checkpoint_through_the_nodes_policy(tmp_path):
     assert [r['seed'] for r in alone] == [r['seed'] for r in braked]
     assert sum(r['brake_frames'] for r in alone) == 0
     assert sum(r['brake_frames'] for r in braked) > 0
-    assert sum(r['collided'] for r in braked) < sum(r['collided'] for r in alone)
+    for a, b in zip(alone, braked):
+        assert b['collided'] <= a['collided'], a['scene']
+        if a['collided'] and b['collided']:
+            assert b['impact_speed'] < a['impact_speed'], a['scene']
     assert all(r['impact_speed'] > 0 for r in alone if r['collided'])
 
 

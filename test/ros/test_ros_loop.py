@@ -12,7 +12,8 @@ import torch
 from riskmonitor_bench.evaluation.ros_loop import compare_decisions, run_ros_closed_loop
 from riskmonitor_bench.sim import scenarios
 from riskmonitor_bench.sim.episode import FrameContext, FrameOutput, run_episode
-from riskmonitor_bench.resources import DEFAULT_CHECKPOINT, PLANNER_PATH
+from riskmonitor_bench.resources import DEFAULT_CHECKPOINT, DEFAULT_PERCEPTION, DEFAULT_PLANNER
+from riskmonitor_bench.sim.perception import perception_profile
 from riskmonitor_bench.sim.planner import bf16_round, load_planner
 from riskmonitor_bench.sim.policies import RiskMonitorPolicy
 from riskmonitor_bench.sim.ros_brake import (FrameClock, node_process, RosBrakeSource,
@@ -31,11 +32,13 @@ def _inprocess(records):
     previous = torch.get_num_threads()
     torch.set_num_threads(1)  # as run_ros_closed_loop
     try:
-        model = load_planner(PLANNER_PATH)[0]
+        model = load_planner(DEFAULT_PLANNER)[0]  # the bundled checkpoint's world
         policy = RiskMonitorPolicy(DEFAULT_CHECKPOINT)
+        perception = perception_profile(DEFAULT_PERCEPTION)
         out = []
         for r in records:
-            run = run_episode(scenarios.scene(r['scene']), r['seed'], model, brake_source=policy)
+            run = run_episode(scenarios.scene(r['scene']), r['seed'], model, brake_source=policy,
+                              perception_cfg=perception)
             out.append({'policy': 'riskmonitor', 'scene': r['scene'], 'seed': r['seed'],
                         'collided': run.collided, 'frames': len(run.braked),
                         'risks': list(policy.risks), 'brakes': list(policy.brakes)})

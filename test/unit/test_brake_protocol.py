@@ -203,7 +203,10 @@ def _comparable(record):
 
 
 def test_closed_loop_rows_share_the_protocol_and_runs():
-    scene = next(s for s in scenarios.select('test', ('stationary',)) if s.actor == 'obstacle')
+    # An obstacle that the default world's (`uniad`) stack perceives in time for U-opt to move
+    # plans (in stationary-00 it never sees it with a positive loss).
+    scene = scenarios.scene('stationary-02')
+    assert scene.actor == 'obstacle'
     ckpt = str(DEFAULT_CHECKPOINT)
     specs = [PolicySpec(), PolicySpec(planner='uopt'), PolicySpec('riskmonitor', checkpoint=ckpt),
              PolicySpec('riskmonitor', checkpoint=ckpt, planner='uopt'),

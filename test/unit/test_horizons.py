@@ -61,9 +61,10 @@ REFERENCE_WEIGHTS = {
     ('riskmonitor', 0.3): '09ac5a2bd801bee1cbba38951fb4873ebee682fc4bb6311aae31a60c889428d8',
 }
 # A checkpoint written before horizons (the bundled one of then, kept in test/data) and its fp32
-# risks (row 0) and member risks (rows 1..E) of the first sample bag, scored by the code of the
-# commit before horizons (1ddc6a4^, AVX2, one thread). Scoring has since been folded, which
-# moves risks by float rounding (5e-7 measured), so they are compared within a tolerance.
+# risks (row 0) and member risks (rows 1..E) of the bundled test bag, scored by the code of the
+# commit before horizons (1ddc6a4^, AVX2; the `uniad` world's bag, rescored when it was
+# bundled). Scoring has since been folded, which moves risks by float rounding (5e-7
+# measured), so they are compared within a tolerance.
 OLD_CHECKPOINT = (Path(__file__).resolve().parents[1] / 'data'
                   / 'riskmonitor_before_horizons.safetensors')
 OLD_RISKS = OLD_CHECKPOINT.with_name('riskmonitor_before_horizons_risks.npy')

@@ -118,3 +118,32 @@ def test_a_regeneration_installs_its_planner_as_the_bundled_one_of_its_perceptio
     assert (bundled / 'uniad').read_bytes() == (out / 'planner.safetensors').read_bytes()
     assert (bundled / 'checkpoint').read_bytes() == b'checkpoint'
     assert (bundled / 'bags' / 'sample_test' / 'x.mcap').read_bytes() == b'bag'
+
+
+def test_the_bundled_checkpoint_and_sample_bags_are_of_one_world():
+    # Their tokens are those of the default world's planner; a checkpoint reads no other
+    # planner's tokens, so the sim verbs' default perception must be that world too.
+    import json
+
+    from riskmonitor_ros import bag
+    from riskmonitor_ros.checkpoint import read_checkpoint_info
+    from riskmonitor_bench.sim.generate import META_PLANNER_CONFIG
+    model, info = load_planner(resources.DEFAULT_PLANNER)
+    assert resources.DEFAULT_PLANNER == resources.planner_for(resources.DEFAULT_PERCEPTION)
+    for sample in ('sample_train', 'sample_test'):
+        custom = bag.read_info(resources.SOURCE_BAGS / sample).custom_data
+        made_by = json.loads(custom[META_PLANNER_CONFIG])
+        assert made_by['weights_sha256'] == info['weights_sha256'], sample
+        assert made_by['perception']['profile'] == resources.DEFAULT_PERCEPTION, sample
+    cfg = read_checkpoint_info(resources.DEFAULT_CHECKPOINT).config
+    assert (cfg.d, cfg.n_modes) == (model.cfg.d, model.cfg.n_modes)
+
+
+def test_only_a_regeneration_of_the_bundled_world_installs(tmp_path):
+    # Refused at once, before hours of runs, and nothing is written.
+    from riskmonitor_bench.sim import pipeline
+    from riskmonitor_bench.sim.perception import perception_profile, PlannerPerceptionError
+    other = next(p for p in resources.PLANNERS if p != resources.DEFAULT_PERCEPTION)
+    with pytest.raises(PlannerPerceptionError, match=f'not {other!r}'):
+        pipeline.regenerate(tmp_path / 'regen', install=True, perception=perception_profile(other))
+    assert not (tmp_path / 'regen').exists()
