@@ -194,8 +194,15 @@ class Planner:
         """Return how many brake=true commands arrived in [t0, t1]."""
         return sum(b and t0 <= t <= t1 for t, b in self.brakes)
 
-    def lost(self, stamps):
-        """Return how many of `stamps` the node has not scored."""
+    def lost(self, stamps, wait_s=5.0):
+        """Return how many of `stamps` the node has not scored, waiting up to `wait_s` for them.
+
+        Late is not lost: on a loaded machine a frame queued behind a 50 MB message or a burst
+        can take seconds to be scored.
+        """
+        deadline = time.monotonic() + wait_s
+        while any(s not in self.scored for s in stamps) and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
         return sum(s not in self.scored for s in stamps)
 
     def latencies_s(self, stamps):
@@ -393,7 +400,7 @@ def burst(rig, repeat, seconds=60.0, factor=10):
             p.spin(0.3)
             out.alive &= rig.node.exited() is None
         out.counters = p.counters_since(start)
-    out.lost = p.lost(normal + fast)
+        out.lost = p.lost(normal + fast)  # before that node stops
     out.figures = {'sent': len(normal) + len(fast), 'burst_frames': len(fast),
                    'false_brakes': false_brakes}
     out.notes = (f'{len(fast)} burst frames; latency p50/p99/max at 10 Hz '

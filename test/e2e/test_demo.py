@@ -45,14 +45,15 @@ def _rescore(rows, precision, checkpoint):
 def _run_demo(tmp_path, checkpoint=None, env=None):
     """Run `riskmonitor demo` on the bundled test bag; return (report, frames.csv rows, stdout).
 
-    At --rate 10 (20 frames/s): at 40, on a loaded 2-core machine (load 6), the demo lost
-    statuses of frames the node had scored (4 runs in 5). The bundled test bag alone (465 of
-    the 1,360 frames `make demo` plays): the rest is the same code for a minute more.
+    At --rate 20 (40 frames/s within a run; the 10 s between runs take half of the bag's
+    time): the demo's queues are 200 deep and it waits for every status, so a loaded machine
+    delays frames rather than losing them. The bundled test bag alone (465 of the 1,360 frames
+    `make demo` plays): the rest is the same code for a minute more.
     """
     domain = next_domain_id()
     result = subprocess.run(
         [sys.executable, '-m', 'riskmonitor_ros.cli.main', 'demo', '--out', str(tmp_path),
-         '--bags', str(resources.SOURCE_BAGS / 'sample_test'), '--rate', '10',
+         '--bags', str(resources.SOURCE_BAGS / 'sample_test'), '--rate', '20',
          '--domain-id', str(domain), '--quiet',
          *(['--checkpoint', str(checkpoint)] if checkpoint else [])],
         env=(env or (lambda e: e))(ros_env(domain)), capture_output=True, text=True,

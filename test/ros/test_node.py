@@ -204,33 +204,37 @@ def _bad_images():
     return good, cases
 
 
-@pytest.mark.parametrize('reason', ['encoding', 'non_finite', 'width', 'shape', 'too_large',
-                                    'endianness', 'step'])
-def test_bad_input_brakes_is_counted_and_never_gives_a_risk(rig_factory, reason):
+def test_bad_input_brakes_is_counted_and_never_gives_a_risk(rig_factory):
+    # Each kind of bad message in turn against one node: a brake, the reason's own counter, an
+    # ERROR diagnostic and a fault status, no risk; then the next valid frame is scored.
     rig = rig_factory(max_agents=4, timeout_s=30.0)
-    rig.frame(0, plan_token(False), motion_tokens(1))
-    assert rig.client.spin_until(lambda: len(rig.risk) == 1, 10), rig.node.log()
-    good_motion, cases = _bad_images()
-    kind, bad = cases[reason]
-    n_brake = len(rig.brake)
-    if kind == 'plan':
-        rig.plan_pub.publish(bad)
-        rig.motion_pub.publish(good_motion)
-    else:
-        rig.plan_pub.publish(tokens.array_to_image(plan_token(False), stamp(1)))
-        rig.motion_pub.publish(bad)
-    assert rig.client.spin_until(lambda: any(m.data for _, m in rig.brake[n_brake:]), 10), \
+    _, cases = _bad_images()
+    for n, (reason, (kind, bad)) in enumerate(cases.items()):
+        rig.frame(2 * n, plan_token(False), motion_tokens(1))
+        assert rig.client.spin_until(lambda: len(rig.risk) == n + 1, 10), (reason, rig.node.log())
+        n_brake, n_status = len(rig.brake), len(rig.status)
+        bad.header.stamp.sec, bad.header.stamp.nanosec = tokens.ns_to_stamp(stamp(2 * n + 1))
+        if kind == 'plan':
+            rig.plan_pub.publish(bad)
+            rig.motion_pub.publish(tokens.array_to_image(motion_tokens(2), stamp(2 * n + 1)))
+        else:
+            rig.plan_pub.publish(tokens.array_to_image(plan_token(False), stamp(2 * n + 1)))
+            rig.motion_pub.publish(bad)
+        assert rig.client.spin_until(lambda: any(m.data for _, m in rig.brake[n_brake:]), 10), \
+            (reason, rig.node.log())
+        assert rig.client.spin_until(
+            lambda: diagnostic_values(rig.diag[-1][1]).get(f'rejected_{reason}') == '1'
+            and rig.last_diag().level == DiagnosticStatus.ERROR, 5), reason
+        assert len(rig.risk) == n + 1, reason  # no risk value for the invalid frame
+        fault = [m for _, m in rig.status[n_status:]
+                 if m.status[0].level == DiagnosticStatus.ERROR]
+        assert fault and diagnostic_values(fault[0])['fault'] == 'invalid', reason
+    # The node survives them all and scores the next valid frame.
+    rig.frame(2 * len(cases), plan_token(False), motion_tokens(1))
+    assert rig.client.spin_until(
+        lambda: len(rig.risk) == len(cases) + 1 and rig.brake[-1][1].data is False, 10), \
         rig.node.log()
-    assert rig.client.spin_until(
-        lambda: diagnostic_values(rig.diag[-1][1])[f'rejected_{reason}'] == '1', 5)
-    assert rig.last_diag().level == DiagnosticStatus.ERROR
-    assert len(rig.risk) == 1  # no risk value for the invalid frame
-    fault = [m for _, m in rig.status if m.status[0].level == DiagnosticStatus.ERROR]
-    assert fault and diagnostic_values(fault[0])['fault'] == 'invalid'
-    # The node survives and scores the next valid frame.
-    rig.frame(2, plan_token(False), motion_tokens(1))
-    assert rig.client.spin_until(
-        lambda: len(rig.risk) == 2 and rig.brake[-1][1].data is False, 10), rig.node.log()
+    assert diagnostic_values(rig.diag[-1][1])['rejected'] == str(len(cases))
 
 
 def test_stale_input_commands_the_brake_within_the_timeout(rig_factory):
