@@ -17,7 +17,6 @@ from riskmonitor_ros import bag, cluster, synthetic
 from riskmonitor_ros.cli.main import main
 from riskmonitor_ros.resources import DEFAULT_CHECKPOINT, SOURCE_BAGS
 
-ray = pytest.importorskip('ray')  # the cluster extra, which `make test-all` installs
 # One cluster for the module, in one xdist worker; a Ray cluster and its workers' start cost
 # minutes on a 2-core machine, so the module is in `make test-all`, not `make test`.
 pytestmark = [pytest.mark.xdist_group('ray'), pytest.mark.slow]
@@ -26,7 +25,17 @@ TOPICS = bag.TOKEN_TOPICS + bag.PREDICTION_TOPICS + (bag.COLLISION_LOSS_STEPS_TO
 
 
 @pytest.fixture(scope='module')
-def address():
+def ray():
+    """Return the ray module: the cluster extra, which `make test-all` installs.
+
+    Imported here, not at the module's top, so that `make test`, which deselects these slow
+    tests and does not install Ray, collects the module without skipping it.
+    """
+    return pytest.importorskip('ray')
+
+
+@pytest.fixture(scope='module')
+def address(ray):
     ray.init(num_cpus=2, include_dashboard=False, object_store_memory=300 * 2**20,
              log_to_driver=False)
     yield ray.get_runtime_context().gcs_address
@@ -125,7 +134,7 @@ def _nothing():
     pass
 
 
-def test_a_lost_worker_is_retried_and_results_keep_their_order(address, tmp_path):
+def test_a_lost_worker_is_retried_and_results_keep_their_order(ray, address, tmp_path):
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # test code to the workers
     here = cluster.RayCluster(address)
     assert here.cpus == 2
