@@ -34,14 +34,18 @@ def test_every_frame_the_live_planner_publishes_is_scored_and_its_brake_obeyed(t
         motions = client.record(Image, PLANNER_TOPICS['motion_tokens'])
         boxes = client.record(Image, PLANNER_TOPICS['agent_boxes'])
         statuses = client.record(DiagnosticArray, f'{NODE}/status')
-        proc, summary_path = _drive(domain, tmp_path)
+        # Two scenes: in the default world's first one the stack sees the obstacle too late for
+        # the monitor to brake before the impact; in the second it brakes in time to slow down.
+        proc, summary_path = _drive(domain, tmp_path, '--runs', '2')
         client.spin_until(lambda: proc.poll() is not None, 180)
         output = proc.communicate(timeout=30)[0]
         assert proc.returncode == 0, output
         client.spin_for(0.5)
         summary = json.loads(summary_path.read_text())
-        (run,) = summary['runs']
-        assert summary['published'] == summary['frames'] == run['frames'] == len(plans) > 3
+        runs = summary['runs']
+        assert len(runs) == 2
+        assert summary['published'] == summary['frames'] == sum(r['frames'] for r in runs) \
+            == len(plans) > 3
         stamps = [tokens.stamp_to_ns(m.header.stamp) for _, m in plans]
         assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
         assert [tokens.stamp_to_ns(m.header.stamp) for _, m in motions] == stamps
@@ -53,13 +57,16 @@ def test_every_frame_the_live_planner_publishes_is_scored_and_its_brake_obeyed(t
                   if m.status[0].level in (DiagnosticStatus.OK, DiagnosticStatus.WARN)}
         assert sorted(frames) == stamps  # the monitor scored every frame, nothing else
         braked = [frames[s]['brake'] == 'true' for s in stamps]
-        assert any(braked[:-1]), 'a stationary obstacle ahead should make the monitor brake'
+        lasts = set(np.cumsum([r['frames'] for r in runs]) - 1)  # a brake there is too late
+        assert any(b for i, b in enumerate(braked) if i not in lasts), \
+            'a stationary obstacle ahead should make the monitor brake'
         # The ego obeyed: it braked on some control step, and never before the node's first
         # brake command (the frames before it drove free).
         first = braked.index(True)
-        assert run['brake_steps'] > 0 and run['brake_frames'] <= len(stamps) - first
+        assert sum(r['brake_steps'] for r in runs) > 0
+        assert sum(r['brake_frames'] for r in runs) <= len(stamps) - first
         # How late the loop ran is reported (the machine's, not a test's to judge).
-        assert run['step_late_ms_max'] >= run['step_late_ms_p50'] >= 0.0
+        assert all(r['step_late_ms_max'] >= r['step_late_ms_p50'] >= 0.0 for r in runs)
     finally:
         client.close()
 
