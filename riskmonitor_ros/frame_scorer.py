@@ -7,7 +7,10 @@ single frame autocast's weight casts cost more than its faster GEMMs save), and 
 be a checkpoint (.safetensors; under onnxruntime it is exported in memory at load) or an ONNX
 export (`riskmonitor export`, onnxruntime only). precision 'auto' measures the backend's
 precisions on frames of the checkpoint's shape at load and keeps the fastest, fp32 unless
-another is at least AUTO_MARGIN faster (docs/performance.md has the figures per CPU).
+another is at least AUTO_MARGIN faster (docs/performance.md has the figures per CPU). Under
+torch on a CPU without native bf16 (no AVX512-BF16 or AMX) it keeps fp32 without timing bf16:
+emulated bf16 is many times slower, and building and timing it took about 30 s of CPU at every
+start of the node with the bundled checkpoint on a 2-core AMD EPYC.
 """
 from pathlib import Path
 import time
@@ -16,6 +19,7 @@ import warnings
 import numpy as np
 import torch
 
+from riskmonitor_ros import inference
 from riskmonitor_ros.checkpoint import CheckpointError, load_checkpoint
 from riskmonitor_ros.scoring_graph import ScoringGraph
 
@@ -107,6 +111,9 @@ class RiskScorer:
         self.path = Path(checkpoint_path)
         self.backend, self.device = backend, device
         candidates = BACKEND_PRECISIONS[backend] if precision == 'auto' else (precision,)
+        if (precision == 'auto' and backend == 'torch'
+                and inference.resolve_precision('auto', device) == 'fp32'):
+            candidates = ('fp32',)  # bf16 is emulated here (see the module's doc)
         graphs, self.record = _graphs(self.path, backend, candidates, device, threads)
         self.cfg = self.record.config
         for graph in graphs.values():

@@ -58,3 +58,18 @@ def test_auto_resolves_and_a_bad_precision_is_refused(ckpt):
     assert RiskScorer(ckpt).precision in ('bf16', 'fp32')
     with pytest.raises(ValueError, match='precision must be one of'):
         RiskScorer(ckpt, precision='fp16')
+
+
+@pytest.mark.parametrize('native_bf16', [False, True])
+def test_auto_times_bf16_only_where_the_cpu_has_it(ckpt, monkeypatch, native_bf16):
+    # Emulated bf16 is never the faster and timing it is slow: without native bf16, auto keeps
+    # fp32 untimed; with it, auto times both and keeps one of them.
+    from riskmonitor_ros import inference
+    monkeypatch.setattr(inference, 'resolve_precision',
+                        lambda precision, device: 'bf16' if native_bf16 else 'fp32')
+    scorer = RiskScorer(ckpt)
+    if native_bf16:
+        assert set(scorer.timings) == {'fp32', 'bf16'} and '(auto: ' in scorer.describe()
+    else:
+        assert scorer.timings == {} and scorer.precision == 'fp32'
+        assert scorer.describe() == 'torch fp32'
