@@ -185,6 +185,13 @@ class CrossAttentionLayer(nn.Module):
         return self.norm2(x + self.dropout(y))
 
 
+def _init_normal(param, std=0.02):
+    """N(0, std) init, skipped on the meta device: a meta build (the checkpoint's shape check)
+    needs no values, and normal_ there imports torch's decompositions, 2 s at every node start."""
+    if not param.is_meta:
+        nn.init.normal_(param, std=std)
+
+
 class RiskMonitor(nn.Module):
     """Plan token queries the fused motion tokens; an MLP head gives the collision logit."""
 
@@ -198,10 +205,10 @@ class RiskMonitor(nn.Module):
         # A learned always-present key, so that a frame with no agents (N_a = 0) is well defined:
         # the plan token then attends to "no agent" instead of to an empty set.
         self.null_agent = nn.Parameter(torch.zeros(e, 1, 1, d))
-        nn.init.normal_(self.null_agent, std=0.02)
+        _init_normal(self.null_agent)
         if cfg.inputs == 'motion':  # the query that stands in for the plan token
             self.query = nn.Parameter(torch.zeros(e, 1, d))
-            nn.init.normal_(self.query, std=0.02)
+            _init_normal(self.query)
         self.layers = nn.ModuleList(CrossAttentionLayer(cfg) for _ in range(cfg.n_layers))
         self.head_in = EnsembleLinear(e, d, cfg.hidden_dim)
         self.head_out = EnsembleLinear(e, cfg.hidden_dim, 1)
