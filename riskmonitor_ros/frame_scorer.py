@@ -8,9 +8,11 @@ be a checkpoint (.safetensors; under onnxruntime it is exported in memory at loa
 export (`riskmonitor export`, onnxruntime only). precision 'auto' measures the backend's
 precisions on frames of the checkpoint's shape at load and keeps the fastest, fp32 unless
 another is at least AUTO_MARGIN faster (docs/performance.md has the figures per CPU). Under
-torch on a CPU without native bf16 (no AVX512-BF16 or AMX) it keeps fp32 without timing bf16:
-emulated bf16 is many times slower, and building and timing it took about 30 s of CPU at every
-start of the node with the bundled checkpoint on a 2-core AMD EPYC.
+torch, a probe first times one matrix product of the model's widest layer in both precisions
+(milliseconds, bf16_may_pay): bf16's graph is built and timed only where that product is not
+EMULATED_RATIO times slower in bf16. Where bf16 is emulated (no AVX512-BF16 or AMX) it is about
+20 times slower, and building and warming its graph took about 30 s of CPU at every node start
+with the bundled checkpoint on a 2-core AMD EPYC.
 """
 from pathlib import Path
 import time
@@ -19,7 +21,6 @@ import warnings
 import numpy as np
 import torch
 
-from riskmonitor_ros import inference
 from riskmonitor_ros.checkpoint import CheckpointError, load_checkpoint
 from riskmonitor_ros.scoring_graph import ScoringGraph
 
@@ -35,6 +36,7 @@ WARM_AGENTS = 64  # agent counts warmed up at load, so that the first real frame
 AUTO_AGENTS = (4, 50)  # the frames 'auto' times: a few agents and a dense scene
 AUTO_REPEATS = 15
 AUTO_MARGIN = 0.10  # a lower precision is kept only when this much faster than fp32
+EMULATED_RATIO = 2.0  # bf16 products this many times slower than fp32: emulated, not timed
 
 
 def is_onnx(path):
@@ -64,6 +66,8 @@ def _graphs(path, backend, precisions, device, threads):
             raise CheckpointError(f'{path}: an ONNX export runs under backend onnxruntime, '
                                   'not torch (or give the checkpoint it was exported from)')
         model, record = load_checkpoint(path, device)
+        if len(precisions) > 1 and not bf16_may_pay(record.config, device):
+            precisions = ('fp32',)
         return {p: TorchGraph(model, p, device) for p in precisions}, record
     from riskmonitor_ros import onnx_model  # the onnx extra: only for this backend
     if torch.device(device).type != 'cpu':
@@ -76,6 +80,34 @@ def _graphs(path, backend, precisions, device, threads):
         graphs['int8'] = onnx_model.OnnxExport(onnx_model.quantize_int8(base.data), path,
                                                threads).graph()
     return graphs, base.record
+
+
+def bf16_may_pay(cfg, device, rows=16, repeats=3):
+    """Return False where bf16 is emulated: one product of the model's widest layer (rows agents'
+    mode tokens into every member's fuser) is over EMULATED_RATIO times slower in bf16 than fp32.
+
+    A probe of milliseconds (a few fp32 products, one bf16 one); where it passes, the graphs'
+    own timing decides. The first call of each precision is a warm-up.
+    """
+    if torch.device(device).type != 'cpu':
+        return True  # the GPU's bf16 is native: let the graphs' timing decide
+    generator = torch.Generator().manual_seed(0)
+    x = torch.randn((rows, cfg.n_modes * cfg.d), generator=generator)
+    # the members' first fuser layers side by side, as the folded graph runs them
+    w = torch.randn((cfg.n_modes * cfg.d, cfg.n_members * cfg.hidden_dim), generator=generator)
+
+    def seconds(a, b, calls):
+        times = []
+        for _ in range(calls):
+            start = time.perf_counter()
+            a @ b
+            times.append(time.perf_counter() - start)
+        return min(times)
+
+    with torch.inference_mode():
+        fp32 = seconds(x, w, 1 + repeats)
+        bf16 = seconds(x.bfloat16(), w.bfloat16(), 2)
+    return bf16 <= EMULATED_RATIO * fp32
 
 
 def _time_frames(graph, d, n_modes):
@@ -111,9 +143,6 @@ class RiskScorer:
         self.path = Path(checkpoint_path)
         self.backend, self.device = backend, device
         candidates = BACKEND_PRECISIONS[backend] if precision == 'auto' else (precision,)
-        if (precision == 'auto' and backend == 'torch'
-                and inference.resolve_precision('auto', device) == 'fp32'):
-            candidates = ('fp32',)  # bf16 is emulated here (see the module's doc)
         graphs, self.record = _graphs(self.path, backend, candidates, device, threads)
         self.cfg = self.record.config
         for graph in graphs.values():

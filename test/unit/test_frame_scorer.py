@@ -60,15 +60,14 @@ def test_auto_resolves_and_a_bad_precision_is_refused(ckpt):
         RiskScorer(ckpt, precision='fp16')
 
 
-@pytest.mark.parametrize('native_bf16', [False, True])
-def test_auto_times_bf16_only_where_the_cpu_has_it(ckpt, monkeypatch, native_bf16):
-    # Emulated bf16 is never the faster and timing it is slow: without native bf16, auto keeps
-    # fp32 untimed; with it, auto times both and keeps one of them.
-    from riskmonitor_ros import inference
-    monkeypatch.setattr(inference, 'resolve_precision',
-                        lambda precision, device: 'bf16' if native_bf16 else 'fp32')
+@pytest.mark.parametrize('bf16_may_pay', [False, True])
+def test_auto_times_bf16_only_where_its_probe_passes(ckpt, monkeypatch, bf16_may_pay):
+    # Emulated bf16 is never the faster and building its graph is slow: where the matrix-product
+    # probe says bf16 is emulated, auto keeps fp32 untimed; else it times both and keeps one.
+    from riskmonitor_ros import frame_scorer
+    monkeypatch.setattr(frame_scorer, 'bf16_may_pay', lambda cfg, device: bf16_may_pay)
     scorer = RiskScorer(ckpt)
-    if native_bf16:
+    if bf16_may_pay:
         assert set(scorer.timings) == {'fp32', 'bf16'} and '(auto: ' in scorer.describe()
     else:
         assert scorer.timings == {} and scorer.precision == 'fp32'
