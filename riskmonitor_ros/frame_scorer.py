@@ -10,9 +10,9 @@ precisions on frames of the checkpoint's shape at load and keeps the fastest, fp
 another is at least AUTO_MARGIN faster (docs/performance.md has the figures per CPU). Under
 torch, a probe first times one matrix product of the model's widest layer in both precisions
 (milliseconds, bf16_may_pay): bf16's graph is built and timed only where that product is not
-EMULATED_RATIO times slower in bf16. Where bf16 is emulated (no AVX512-BF16 or AMX) it is about
-20 times slower, and building and warming its graph took about 30 s of CPU at every node start
-with the bundled checkpoint on a 2-core AMD EPYC.
+EMULATED_RATIO times slower in bf16. Where bf16 is emulated (no AVX512-BF16 or AMX) the probe's
+product is 4.8 times slower on a 2-core AMD EPYC (15 times at 50 rows), and building and warming
+the bf16 graph there took about 30 s of CPU at every node start with the bundled checkpoint.
 """
 from pathlib import Path
 import time
@@ -66,7 +66,7 @@ def _graphs(path, backend, precisions, device, threads):
             raise CheckpointError(f'{path}: an ONNX export runs under backend onnxruntime, '
                                   'not torch (or give the checkpoint it was exported from)')
         model, record = load_checkpoint(path, device)
-        if len(precisions) > 1 and not bf16_may_pay(record.config, device):
+        if len(precisions) > 1 and not bf16_may_pay(record.config, device):  # auto
             precisions = ('fp32',)
         return {p: TorchGraph(model, p, device) for p in precisions}, record
     from riskmonitor_ros import onnx_model  # the onnx extra: only for this backend
@@ -86,8 +86,9 @@ def bf16_may_pay(cfg, device, rows=16, repeats=3):
     """Return False where bf16 is emulated: one product of the model's widest layer (rows agents'
     mode tokens into every member's fuser) is over EMULATED_RATIO times slower in bf16 than fp32.
 
-    A probe of milliseconds (a few fp32 products, one bf16 one); where it passes, the graphs'
-    own timing decides. The first call of each precision is a warm-up.
+    A probe of milliseconds: the fastest of 1 + repeats fp32 products against the faster of two
+    bf16 ones (the first call of each pays its set-up). Where it passes, the graphs' own timing
+    decides.
     """
     if torch.device(device).type != 'cpu':
         return True  # the GPU's bf16 is native: let the graphs' timing decide
